@@ -1,0 +1,1 @@
+"""autoski: the application layer (config, episode runner, CLI, batch, reports). Importing this package imports nothing else."""

@@ -1,0 +1,466 @@
+"""Configuration: nested frozen dataclasses loaded from YAML, validated strictly.
+
+This is a foundation module: every layer (sim, perception, planning, control) reads its
+parameters from these records, so that the robot the controller models is the robot the simulator
+builds (DESIGN.md section 2). It imports nothing from the project.
+
+Rules (DESIGN.md sections 6 and 8):
+- every key of the config file maps to a field of a section below; an unknown key is an error that
+  names the key and the file;
+- every number is checked against the range given in the field's metadata, every string against
+  its choices;
+- derived values (sidecut radius, camera intrinsics, ...) are properties, never stored keys;
+- YAML is read with ``yaml.safe_load`` only.
+
+``ConfigError`` carries the file, the dotted key and the reason; the CLI prints it as one line and
+exits with code 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar, get_args, get_origin
+
+import yaml
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A config, course or dataset file that does not validate: one line, file and key named."""
+
+    def __init__(self, source: str, key: str, reason: str) -> None:
+        self.source = source
+        self.key = key
+        self.reason = reason
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {reason}")
+
+
+def fld(
+    default: Any,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    unit: str = "",
+    doc: str = "",
+    lo_open: bool = False,
+) -> Any:
+    """A config field with its allowed range, unit and one-line documentation."""
+    meta = {"lo": lo, "hi": hi, "unit": unit, "doc": doc, "lo_open": lo_open}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def section(cls: type[T], doc: str = "") -> Any:
+    """A nested section field (default: the section's own defaults)."""
+    return field(default_factory=cls, metadata={"doc": doc})
+
+
+# --------------------------------------------------------------------------------------------
+# Generic strict loader
+# --------------------------------------------------------------------------------------------
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _convert(value: Any, tp: Any, source: str, key: str, meta: Mapping[str, Any]) -> Any:
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        if not isinstance(value, Mapping):
+            raise ConfigError(source, key, f"expected a mapping (section), got {type(value).__name__}")
+        return from_mapping(tp, value, source, prefix=key)
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices:
+            allowed = "|".join(str(c) for c in choices)
+            raise ConfigError(source, key, f"{value!r} is not one of {allowed}")
+        return value
+    if origin in (types.UnionType, typing.Union):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(value, args[0], source, key, meta)
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(source, key, f"expected a list, got {type(value).__name__}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], source, f"{key}[{i}]", meta) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(source, key, f"expected {len(args)} values, got {len(value)}")
+        return tuple(_convert(v, a, source, f"{key}[{i}]", meta) for i, (v, a) in enumerate(zip(value, args)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, f"expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(source, key, f"expected an integer, got {value!r}")
+        _check_range(float(value), source, key, meta)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(source, key, f"expected a number, got {value!r}")
+        fvalue = float(value)
+        if not math.isfinite(fvalue):
+            raise ConfigError(source, key, f"expected a finite number, got {value!r}")
+        _check_range(fvalue, source, key, meta)
+        return fvalue
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(source, key, f"expected a string, got {value!r}")
+        return value
+    raise ConfigError(source, key, f"unsupported field type {_type_name(tp)}")
+
+
+def _check_range(value: float, source: str, key: str, meta: Mapping[str, Any]) -> None:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    unit = meta.get("unit") or ""
+    lo_open = bool(meta.get("lo_open"))
+    below = lo is not None and (value <= lo if lo_open else value < lo)
+    if below or (hi is not None and value > hi):
+        lo_s = "-inf" if lo is None else f"{lo:g}"
+        hi_s = "inf" if hi is None else f"{hi:g}"
+        bracket = "(" if lo_open else "["
+        raise ConfigError(source, key, f"{value:g} is outside the allowed range {bracket}{lo_s}, {hi_s}] {unit}".rstrip())
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], source: str, prefix: str = "") -> T:
+    """Build the frozen dataclass ``cls`` from ``data``; unknown keys and bad values raise ConfigError."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(source, prefix, f"expected a mapping, got {type(data).__name__}")
+    assert dataclasses.is_dataclass(cls)
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        key = f"{prefix}.{name}" if prefix else str(name)
+        if name not in fields:
+            allowed = ", ".join(sorted(fields))
+            raise ConfigError(source, key, f"unknown key (allowed here: {allowed})")
+        kwargs[name] = _convert(value, hints[name], source, key, fields[name].metadata)
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if callable(validate):
+        try:
+            validate()
+        except ConfigError as exc:
+            raise ConfigError(source, f"{prefix}.{exc.key}" if prefix and exc.key else exc.key or prefix,
+                              exc.reason) from None
+    return obj
+
+
+def to_mapping(obj: Any) -> Any:
+    """The plain YAML-ready form of a config record (tuples become lists)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_mapping(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_mapping(v) for v in obj]
+    return obj
+
+
+def read_yaml(path: Path) -> Any:
+    """Safe-load a YAML file; unreadable or malformed files raise ConfigError naming the file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(path), "", "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), "", f"cannot read: {exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or "malformed YAML"
+        raise ConfigError(str(path), "", f"malformed YAML{where}: {problem}") from None
+
+
+def write_yaml(path: Path, data: Any) -> None:
+    path.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None), encoding="utf-8")
+
+
+def replace_path(obj: T, dotted: str, value: Any, source: str = "override") -> T:
+    """A copy of ``obj`` with the field at ``dotted`` (e.g. ``snow.friction_coefficient``) set, validated."""
+    data = to_mapping(obj)
+    node = data
+    parts = dotted.split(".")
+    for part in parts[:-1]:
+        if not isinstance(node, dict) or part not in node:
+            raise ConfigError(source, dotted, "unknown key")
+        node = node[part]
+    if not isinstance(node, dict) or parts[-1] not in node:
+        raise ConfigError(source, dotted, "unknown key")
+    node[parts[-1]] = value
+    return from_mapping(type(obj), data, source)
+
+
+def box_inertia_kgm2(mass_kg: float, sx_m: float, sy_m: float, sz_m: float) -> tuple[float, float, float]:
+    """Principal inertias (Ixx, Iyy, Izz) of a uniform box: the URDF and the lateral model share them."""
+    k = mass_kg / 12.0
+    return (k * (sy_m**2 + sz_m**2), k * (sx_m**2 + sz_m**2), k * (sx_m**2 + sy_m**2))
+
+
+# --------------------------------------------------------------------------------------------
+# The schema (DESIGN.md section 6: sections sim, robot, ski, snow, air, camera, perception,
+# planner, controller, run)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """Noise of the robot's own sensors (the observation; truth is exact)."""
+
+    odometry_position_noise_m: float = fld(0.02, lo=0.0, hi=1.0, unit="m",
+                                           doc="white noise on the odometry position")
+    odometry_heading_noise_deg: float = fld(0.2, lo=0.0, hi=10.0, unit="deg",
+                                            doc="white noise on the odometry heading")
+    odometry_drift_fraction: float = fld(0.005, lo=0.0, hi=0.1, unit="m/m",
+                                         doc="odometry position drift per metre travelled (random walk scale)")
+    heading_drift_deg_per_s: float = fld(0.05, lo=0.0, hi=5.0, unit="deg/s",
+                                         doc="odometry heading random-walk rate")
+    speed_noise_mps: float = fld(0.03, lo=0.0, hi=1.0, unit="m/s", doc="white noise on the speed estimate")
+    imu_accel_noise_mps2: float = fld(0.05, lo=0.0, hi=5.0, unit="m/s^2", doc="accelerometer white noise")
+    imu_gyro_noise_radps: float = fld(0.002, lo=0.0, hi=1.0, unit="rad/s", doc="gyro white noise")
+    joint_position_noise: float = fld(0.0, lo=0.0, hi=0.01, unit="m|rad", doc="joint encoder noise")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    physics_hz: int = fld(400, lo=100, hi=4000, unit="Hz", doc="pybullet step rate")
+    control_hz: int = fld(100, lo=10, hi=1000, unit="Hz", doc="rate of observations and commands")
+    solver_iterations: int = fld(30, lo=5, hi=500, doc="pybullet constraint-solver iterations")
+    contact_friction: float = fld(1.5, lo=0.1, hi=5.0,
+                                  doc="pybullet ski-snow contact friction (must exceed snow.edge_grip)")
+    terrain_cell_m: float = fld(1.0, lo=0.1, hi=5.0, unit="m", doc="terrain grid spacing")
+    render_tile_m: float = fld(10.0, lo=2.0, hi=100.0, unit="m", doc="terrain render tile size")
+    distractors: int = fld(0, lo=0, hi=50, doc="red/blue skier-like distractor objects placed beside the course")
+    max_time_s: float = fld(120.0, lo=1.0, hi=3600.0, unit="s", doc="episode timeout")
+    sensors: SensorsConfig = section(SensorsConfig)
+
+    def validate(self) -> None:
+        if self.physics_hz % self.control_hz:
+            raise ConfigError("", "physics_hz", f"{self.physics_hz} is not a multiple of control_hz "
+                              f"{self.control_hz}")
+        if self.contact_friction <= 0:
+            raise ConfigError("", "contact_friction", "must be positive")
+
+    @property
+    def substeps(self) -> int:
+        return self.physics_hz // self.control_hz
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The 18 kg robot of DESIGN.md section 4; the URDF and the controller's lateral model use these numbers.
+
+    Kinematic layout (the URDF of ``sim.robot_model`` is generated from it; link frames in metres):
+    - base: box base_length x base_width x base_height, mass base_mass, COM at the base origin B.
+    - legs: prismatic joints ``leg_left`` / ``leg_right`` at B + (0, +-leg_spacing/2, -base_height/2),
+      axis -z_B; joint value q = l - leg_length (extension positive, range +-leg_stroke). Each leg
+      link (box leg_width x leg_width x leg_length, mass leg_mass) has its COM at
+      (0, 0, -leg_length/2) of the joint frame, so the leg COM sits at attach - (q + leg_length/2) z_B.
+    - skis: fixed to the leg at (0, 0, -leg_length) of the leg frame (the ski sole); ski box
+      ski.length x ski.waist_width x ski.thickness, mass ski_mass, COM ski.thickness/2 above the sole.
+      The parallelogram keeps the ski parallel to the base, so edging = base roll on the snow:
+      theta = atan((l_right - l_left) / leg_spacing).
+    - trunk: revolute joint ``trunk`` at B + (0, 0, base_height/2), axis +x_B (positive leans left);
+      box trunk_depth x trunk_width x trunk_length, mass trunk_mass, COM at (0, 0, trunk_length/2);
+      the camera sits at (0, 0, trunk_length + camera.mount_above_trunk_m) of the trunk frame.
+    - the paper's l (trunk joint to the snow midway between the skis) = leg_length + base_height,
+      kept constant by l_left + l_right = 2 leg_length.
+    Inertias: uniform boxes (``box_inertia_kgm2``).
+    """
+
+    base_mass_kg: float = fld(7.0, lo=0.1, hi=100.0, unit="kg")
+    trunk_mass_kg: float = fld(5.5, lo=0.1, hi=100.0, unit="kg", doc="trunk with the camera on top")
+    leg_mass_kg: float = fld(1.25, lo=0.01, hi=20.0, unit="kg", doc="one leg (moving part)")
+    ski_mass_kg: float = fld(1.5, lo=0.01, hi=20.0, unit="kg", doc="one ski with its binding")
+    leg_spacing_m: float = fld(0.30, lo=0.1, hi=1.0, unit="m", doc="lateral distance between the legs")
+    leg_length_m: float = fld(0.36, lo=0.1, hi=1.0, unit="m",
+                              doc="nominal leg length, attachment to ski sole (l_left + l_right = 2x this)")
+    leg_stroke_m: float = fld(0.12, lo=0.01, hi=0.5, unit="m", doc="leg extension range +- about nominal")
+    leg_width_m: float = fld(0.05, lo=0.01, hi=0.3, unit="m", doc="leg link box section")
+    base_length_m: float = fld(0.30, lo=0.05, hi=1.0, unit="m")
+    base_width_m: float = fld(0.36, lo=0.05, hi=1.0, unit="m")
+    base_height_m: float = fld(0.10, lo=0.02, hi=0.5, unit="m")
+    trunk_length_m: float = fld(0.50, lo=0.05, hi=1.5, unit="m", doc="trunk joint to trunk top")
+    trunk_width_m: float = fld(0.25, lo=0.02, hi=1.0, unit="m")
+    trunk_depth_m: float = fld(0.20, lo=0.02, hi=1.0, unit="m")
+    leg_force_limit_n: float = fld(400.0, lo=1.0, hi=1.0e4, unit="N")
+    leg_speed_limit_mps: float = fld(0.25, lo=0.01, hi=5.0, unit="m/s")
+    trunk_torque_limit_nm: float = fld(40.0, lo=0.1, hi=1.0e3, unit="N m")
+    trunk_speed_limit_radps: float = fld(2.0, lo=0.01, hi=50.0, unit="rad/s")
+    trunk_range_deg: float = fld(35.0, lo=1.0, hi=90.0, unit="deg", doc="trunk lean limit +-")
+    actuator_position_gain: float = fld(0.3, lo=0.001, hi=1.0, doc="pybullet position-control gain")
+    actuator_velocity_gain: float = fld(1.0, lo=0.0, hi=10.0, doc="pybullet velocity-control gain")
+
+    @property
+    def mass_kg(self) -> float:
+        return self.base_mass_kg + self.trunk_mass_kg + 2 * (self.leg_mass_kg + self.ski_mass_kg)
+
+    @property
+    def trunk_com_above_joint_m(self) -> float:
+        return 0.5 * self.trunk_length_m
+
+    @property
+    def max_edging_rad(self) -> float:
+        """Edging reachable with the leg stroke: atan(2 stroke / spacing)."""
+        return math.atan2(2.0 * self.leg_stroke_m, self.leg_spacing_m)
+
+
+@dataclass(frozen=True)
+class SkiConfig:
+    length_m: float = fld(1.00, lo=0.3, hi=2.5, unit="m", doc="contact length L of eq. (2)")
+    tip_width_m: float = fld(0.100, lo=0.02, hi=0.3, unit="m", doc="W_S of eq. (2)")
+    waist_width_m: float = fld(0.067, lo=0.02, hi=0.3, unit="m", doc="W_W of eq. (2)")
+    tail_width_m: float = fld(0.090, lo=0.02, hi=0.3, unit="m", doc="W_T of eq. (2)")
+    thickness_m: float = fld(0.02, lo=0.005, hi=0.1, unit="m")
+
+    def validate(self) -> None:
+        if self.waist_width_m >= min(self.tip_width_m, self.tail_width_m):
+            raise ConfigError("", "waist_width_m", f"{self.waist_width_m:g} must be narrower than the tip "
+                              "and the tail (a carving ski has a sidecut)")
+
+    @property
+    def sidecut_depth_m(self) -> float:
+        return (self.tip_width_m + self.tail_width_m - 2.0 * self.waist_width_m) / 4.0
+
+    @property
+    def sidecut_radius_m(self) -> float:
+        return self.length_m**2 / (8.0 * self.sidecut_depth_m)
+
+
+@dataclass(frozen=True)
+class SnowConfig:
+    friction_coefficient: float = fld(0.07, lo=0.0, hi=1.0, doc="kinetic friction mu_k of ski on snow")
+    edge_grip: float = fld(0.9, lo=0.05, hi=3.0, doc="lateral grip: lateral/normal load beyond which skis skid")
+    stiffness_npm: float = fld(25000.0, lo=100.0, hi=1.0e7, unit="N/m",
+                               doc="snow stiffness: penetration depth d = ski load / stiffness")
+    max_penetration_m: float = fld(0.03, lo=0.0, hi=0.2, unit="m", doc="cap on the penetration depth d")
+
+
+@dataclass(frozen=True)
+class AirConfig:
+    drag_area_m2: float = fld(0.15, lo=0.0, hi=2.0, unit="m^2", doc="Cd * A")
+    density_kgpm3: float = fld(1.2, lo=0.0, hi=2.0, unit="kg/m^3")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    hz: int = fld(10, lo=1, hi=100, unit="Hz")
+    width_px: int = fld(320, lo=32, hi=1920, unit="px")
+    height_px: int = fld(240, lo=24, hi=1080, unit="px")
+    hfov_deg: float = fld(70.0, lo=10.0, hi=150.0, unit="deg", doc="horizontal field of view")
+    pitch_down_deg: float = fld(12.0, lo=-30.0, hi=60.0, unit="deg")
+    mount_above_trunk_m: float = fld(0.03, lo=0.0, hi=0.5, unit="m", doc="lens above the trunk top")
+    near_m: float = fld(0.1, lo=0.01, hi=5.0, unit="m")
+    far_m: float = fld(45.0, lo=5.0, hi=500.0, unit="m", doc="render range")
+
+    @property
+    def fx_px(self) -> float:
+        return 0.5 * self.width_px / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    @property
+    def fy_px(self) -> float:
+        return self.fx_px
+
+    @property
+    def cx_px(self) -> float:
+        return 0.5 * self.width_px - 0.5
+
+    @property
+    def cy_px(self) -> float:
+        return 0.5 * self.height_px - 0.5
+
+    @property
+    def vfov_rad(self) -> float:
+        return 2.0 * math.atan(0.5 * self.height_px / self.fy_px)
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    mode: Literal["vision", "oracle"] = fld("vision", doc="vision: camera+detector+tracker; oracle: truth+noise")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    max_lateral_accel_mps2: float = fld(2.5, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    torso: Literal["locked", "controlled"] = fld("controlled", doc="trunk held at zero, or fuzzy-controlled")
+    max_edging_deg: float = fld(35.0, lo=1.0, hi=60.0, unit="deg")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    seed: int = fld(0, lo=0, hi=2**31 - 1, doc="episode seed (noise, dropout); course seeds are separate")
+
+
+@dataclass(frozen=True)
+class Config:
+    sim: SimConfig = section(SimConfig)
+    robot: RobotConfig = section(RobotConfig)
+    ski: SkiConfig = section(SkiConfig)
+    snow: SnowConfig = section(SnowConfig)
+    air: AirConfig = section(AirConfig)
+    camera: CameraConfig = section(CameraConfig)
+    perception: PerceptionConfig = section(PerceptionConfig)
+    planner: PlannerConfig = section(PlannerConfig)
+    controller: ControllerConfig = section(ControllerConfig)
+    run: RunConfig = section(RunConfig)
+
+    def validate(self) -> None:
+        if self.sim.control_hz % self.camera.hz:
+            raise ConfigError("", "camera.hz", f"{self.camera.hz} does not divide sim.control_hz "
+                              f"{self.sim.control_hz}")
+        if self.sim.contact_friction <= self.snow.edge_grip:
+            raise ConfigError("", "sim.contact_friction", f"{self.sim.contact_friction:g} must exceed "
+                              f"snow.edge_grip {self.snow.edge_grip:g}")
+
+
+def load_config(path: Path | None) -> Config:
+    """The config in ``path`` over the defaults (a missing key takes its default); None: the defaults."""
+    if path is None:
+        return Config()
+    data = read_yaml(path)
+    if data is None:
+        data = {}
+    return from_mapping(Config, data, str(path))
+
+
+def config_reference(cls: type[Any] = Config, prefix: str = "") -> list[tuple[str, str, str, str, str]]:
+    """(key, default, unit, range, doc) for every key: the README's config reference."""
+    rows: list[tuple[str, str, str, str, str]] = []
+    hints = typing.get_type_hints(cls)
+    instance = cls()
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}{f.name}"
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            rows.extend(config_reference(tp, key + "."))  # type: ignore[arg-type]
+            continue
+        meta = f.metadata
+        if get_origin(tp) is Literal:
+            rng = "|".join(str(c) for c in get_args(tp))
+        elif meta.get("lo") is not None or meta.get("hi") is not None:
+            lo = "-inf" if meta.get("lo") is None else f"{meta['lo']:g}"
+            hi = "inf" if meta.get("hi") is None else f"{meta['hi']:g}"
+            rng = f"{'(' if meta.get('lo_open') else '['}{lo}, {hi}]"
+        else:
+            rng = ""
+        rows.append((key, repr(getattr(instance, f.name)), str(meta.get("unit", "")), rng,
+                     str(meta.get("doc", ""))))
+    return rows

@@ -1,0 +1,1 @@
+"""control layer of autoski (DESIGN.md section 2)."""

@@ -1,0 +1,1 @@
+"""perception layer of autoski (DESIGN.md section 2)."""

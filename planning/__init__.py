@@ -1,0 +1,1 @@
+"""planning layer of autoski (DESIGN.md section 2)."""

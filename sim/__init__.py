@@ -1,0 +1,1 @@
+"""sim layer of autoski (DESIGN.md section 2)."""
