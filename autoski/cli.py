@@ -1,1 +1,214 @@
-def main() -> None: ...
+"""The ``autoski`` command line: runs, courses, config (DESIGN.md sections 6 and 8).
+
+Every command validates what it reads; bad input ends with one line on stderr naming the file,
+the key and the allowed range, exit code 2, no traceback. ``main`` does the I/O; the work lives in
+the modules it calls.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from autoski.config import Config, ConfigError, config_reference, load_config, replace_path, to_mapping
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _fail(message: str) -> NoReturn:
+    sys.stderr.write(f"autoski: error: {message}\n")
+    raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _course_arg(args: argparse.Namespace) -> object:
+    from sim.course import GeneratorSpec, generate_course, load_course
+
+    if args.course is not None and args.seed is not None:
+        _fail("give either --course FILE or --seed N, not both")
+    if args.course is not None:
+        return load_course(Path(args.course))
+    seed = 0 if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError("--seed", "--seed", f"{seed} is outside the allowed range [0, 2147483647]")
+    return generate_course(seed, GeneratorSpec())
+
+
+def _config_arg(args: argparse.Namespace) -> Config:
+    config = load_config(Path(args.config) if args.config else None)
+    if getattr(args, "torso", None):
+        config = replace_path(config, "controller.torso", args.torso, "--torso")
+    if getattr(args, "perception", None):
+        config = replace_path(config, "perception.mode", args.perception, "--perception")
+    return config
+
+
+def _default_out(name: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{stamp}-{name}"
+
+
+def _print_summary(metrics: dict[str, object], out: Path) -> None:
+    rows = [
+        ("status", metrics["status"]),
+        ("gates passed", f"{metrics['gates_passed']} / {metrics['gates_total']}"),
+        ("gates missed", metrics["gates_missed"] or "-"),
+        ("obstacle collisions", metrics["obstacle_collisions"]),
+        ("finish time [s]", metrics["finish_time_s"]),
+        ("mean / max speed [m/s]", f"{metrics['mean_speed_mps']} / {metrics['max_speed_mps']}"),
+        ("min stability index", metrics["min_stability_index"]),
+        ("min ski load fraction", metrics["min_ski_load_fraction"]),
+        ("real-time factor", metrics["real_time_factor"]),
+    ]
+    if metrics.get("end_reason"):
+        rows.insert(1, ("reason", metrics["end_reason"]))
+    if metrics.get("error"):
+        rows.insert(1, ("error", metrics["error"]))
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"  {k:<{width}}  {v}")
+    print(f"results: {out}")
+
+
+# ---- commands ---------------------------------------------------------------------------
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from autoski.openloop import ConstantEdging
+    from autoski.rundir import prepare_out_dir, write_run
+    from autoski.runner import run_episode
+    from sim.course import Course
+
+    config = _config_arg(args)
+    course = _course_arg(args)
+    assert isinstance(course, Course)
+    if not args.open_loop:
+        _fail("closed-loop autonomy is not part of this version yet; use --open-loop")
+    edging = args.edging_deg
+    max_edging = math.degrees(config.robot.max_edging_rad)
+    if not -max_edging <= edging <= max_edging:
+        raise ConfigError("--edging-deg", "--edging-deg",
+                          f"{edging:g} is outside the allowed range [{-max_edging:.1f}, {max_edging:.1f}] deg")
+    out = Path(args.out) if args.out else _default_out(course.name)
+    prepare_out_dir(out, args.force)
+    driver = ConstantEdging(math.radians(edging))
+    result = run_episode(course, config, config.run.seed, driver, render=False, progress=sys.stderr.isatty())
+    write_run(out, course, config, result, label=f"open loop, edging {edging:g} deg")
+    _print_summary(result.metrics, out)
+    return 0
+
+
+def cmd_course_generate(args: argparse.Namespace) -> int:
+    from sim.course import GeneratorSpec, generate_course, save_course
+
+    if args.seed < 0:
+        raise ConfigError("--seed", "--seed", f"{args.seed} is outside the allowed range [0, 2147483647]")
+    if not 1 <= args.gates <= 60:
+        raise ConfigError("--gates", "--gates", f"{args.gates} is outside the allowed range [1, 60]")
+    if not 0 <= args.obstacles <= max(0, args.gates - 1):
+        raise ConfigError("--obstacles", "--obstacles",
+                          f"{args.obstacles} is outside the allowed range [0, {max(0, args.gates - 1)}]")
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ConfigError(str(out), "--out", "exists (use --force to overwrite)")
+    course = generate_course(args.seed, GeneratorSpec(gates=args.gates, obstacles=args.obstacles),
+                             name=args.name)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_course(course, out)
+    print(f"course {course.name}: {len(course.gates)} gates, {len(course.obstacles)} obstacles, "
+          f"{course.slope.length_m:g} m; written to {out}")
+    return 0
+
+
+def cmd_course_show(args: argparse.Namespace) -> int:
+    from autoski.plots import course_map
+    from sim.course import load_course
+
+    course = load_course(Path(args.file))
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ConfigError(str(out), "--out", "exists (use --force to overwrite)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    course_map(course, out)
+    print(f"map of {course.name} written to {out}")
+    return 0
+
+
+def cmd_config_show(args: argparse.Namespace) -> int:
+    import yaml
+
+    config = load_config(Path(args.config) if args.config else None)
+    if args.reference:
+        for key, default, unit, rng, doc in config_reference():
+            print(f"| `{key}` | {default} | {unit} | {rng} | {doc} |")
+        return 0
+    sys.stdout.write(yaml.safe_dump(to_mapping(config), sort_keys=False, default_flow_style=None))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="autoski", description="Autonomous skiing robot: simulation, perception, planning, control.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="ski a course and write a run directory")
+    src = run.add_argument_group("course")
+    src.add_argument("--course", metavar="FILE", help="course file (course.yaml)")
+    src.add_argument("--seed", type=int, metavar="N", help="generate the course with this seed (default 0)")
+    run.add_argument("--config", metavar="FILE", help="config file (config.yaml); defaults otherwise")
+    run.add_argument("--out", metavar="DIR", help="run directory (default runs/<time>-<course>)")
+    run.add_argument("--force", action="store_true", help="overwrite the run files in an existing --out")
+    run.add_argument("--open-loop", action="store_true", help="no autonomy: hold a constant edging")
+    run.add_argument("--edging-deg", type=float, default=0.0, metavar="X",
+                     help="open loop: edging angle held, positive turns left (default 0: straight)")
+    run.set_defaults(func=cmd_run)
+
+    course = sub.add_parser("course", help="generate or draw courses")
+    csub = course.add_subparsers(dest="course_command", required=True, parser_class=_Parser)
+    gen = csub.add_parser("generate", help="generate a slalom course the robot can ski")
+    gen.add_argument("--seed", type=int, required=True, metavar="N")
+    gen.add_argument("--gates", type=int, default=8, metavar="K")
+    gen.add_argument("--obstacles", type=int, default=0, metavar="M")
+    gen.add_argument("--name", default=None)
+    gen.add_argument("--out", required=True, metavar="FILE")
+    gen.add_argument("--force", action="store_true")
+    gen.set_defaults(func=cmd_course_generate)
+    show = csub.add_parser("show", help="draw a course map (gates, poles, obstacles, contour lines)")
+    show.add_argument("file", metavar="FILE")
+    show.add_argument("--out", required=True, metavar="PNG")
+    show.add_argument("--force", action="store_true")
+    show.set_defaults(func=cmd_course_show)
+
+    cfg = sub.add_parser("config", help="inspect the configuration")
+    cfgsub = cfg.add_subparsers(dest="config_command", required=True, parser_class=_Parser)
+    cshow = cfgsub.add_parser("show", help="print the resolved config (defaults overlaid by --config)")
+    cshow.add_argument("--config", metavar="FILE")
+    cshow.add_argument("--reference", action="store_true", help="print the key reference as a Markdown table")
+    cshow.set_defaults(func=cmd_config_show)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+    except ConfigError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        sys.stderr.write("autoski: interrupted\n")
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

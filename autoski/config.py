@@ -91,7 +91,7 @@ def _convert(value: Any, tp: Any, source: str, key: str, meta: Mapping[str, Any]
             return None
         return _convert(value, args[0], source, key, meta)
     if origin is tuple:
-        args = get_args(tp)
+        args = list(get_args(tp))
         if not isinstance(value, (list, tuple)):
             raise ConfigError(source, key, f"expected a list, got {type(value).__name__}")
         if len(args) == 2 and args[1] is Ellipsis:
@@ -132,7 +132,8 @@ def _check_range(value: float, source: str, key: str, meta: Mapping[str, Any]) -
         lo_s = "-inf" if lo is None else f"{lo:g}"
         hi_s = "inf" if hi is None else f"{hi:g}"
         bracket = "(" if lo_open else "["
-        raise ConfigError(source, key, f"{value:g} is outside the allowed range {bracket}{lo_s}, {hi_s}] {unit}".rstrip())
+        message = f"{value:g} is outside the allowed range {bracket}{lo_s}, {hi_s}] {unit}"
+        raise ConfigError(source, key, message.rstrip())
 
 
 def from_mapping(cls: type[T], data: Mapping[str, Any], source: str, prefix: str = "") -> T:
@@ -242,6 +243,9 @@ class SimConfig:
     solver_iterations: int = fld(30, lo=5, hi=500, doc="pybullet constraint-solver iterations")
     contact_friction: float = fld(1.5, lo=0.1, hi=5.0,
                                   doc="pybullet ski-snow contact friction (must exceed snow.edge_grip)")
+    contact_stiffness_npm: float = fld(30000.0, lo=1000.0, hi=1.0e7, unit="N/m",
+                                       doc="ski-snow contact stiffness per contact point (soft snow)")
+    contact_damping_nspm: float = fld(1000.0, lo=1.0, hi=1.0e5, unit="N s/m", doc="ski-snow contact damping")
     terrain_cell_m: float = fld(1.0, lo=0.1, hi=5.0, unit="m", doc="terrain grid spacing")
     render_tile_m: float = fld(10.0, lo=2.0, hi=100.0, unit="m", doc="terrain render tile size")
     distractors: int = fld(0, lo=0, hi=50, doc="red/blue skier-like distractor objects placed beside the course")
@@ -276,7 +280,8 @@ class RobotConfig:
       theta = atan((l_right - l_left) / leg_spacing).
     - trunk: revolute joint ``trunk`` at B + (0, 0, base_height/2), axis +x_B (positive leans left);
       box trunk_depth x trunk_width x trunk_length, mass trunk_mass, COM at (0, 0, trunk_length/2);
-      the camera sits at (0, 0, trunk_length + camera.mount_above_trunk_m) of the trunk frame.
+      the camera sits at (trunk_depth/2 + 0.02, 0, trunk_length + camera.mount_above_trunk_m) of the
+      trunk frame (front edge of the top, the trunk out of its view), pitched down camera.pitch_down_deg.
     - the paper's l (trunk joint to the snow midway between the skis) = leg_length + base_height,
       kept constant by l_left + l_right = 2 leg_length.
     Inertias: uniform boxes (``box_inertia_kgm2``).
@@ -302,7 +307,8 @@ class RobotConfig:
     trunk_torque_limit_nm: float = fld(40.0, lo=0.1, hi=1.0e3, unit="N m")
     trunk_speed_limit_radps: float = fld(2.0, lo=0.01, hi=50.0, unit="rad/s")
     trunk_range_deg: float = fld(35.0, lo=1.0, hi=90.0, unit="deg", doc="trunk lean limit +-")
-    actuator_position_gain: float = fld(0.3, lo=0.001, hi=1.0, doc="pybullet position-control gain")
+    actuator_position_gain: float = fld(0.03, lo=0.001, hi=1.0,
+                                        doc="pybullet position-control gain (low: a compliant knee servo)")
     actuator_velocity_gain: float = fld(1.0, lo=0.0, hi=10.0, doc="pybullet velocity-control gain")
 
     @property
@@ -375,13 +381,18 @@ class CameraConfig:
     def fy_px(self) -> float:
         return self.fx_px
 
+    # Principal point. Pixel (u, v) is the pixel in column u and row v (integer = pixel centre),
+    # u = fx X/Z + cx and v = fy Y/Z + cy in the optical frame (x right, y down, z forward).
+    # pybullet's TinyRenderer samples pixel centres at integer screen coordinates and flips rows, so
+    # its principal point is (W/2, H/2 - 1), not the symmetric (W/2 - 0.5, H/2 - 0.5): measured
+    # from the centroids of rendered spheres (tests/sim/test_sim_camera.py checks it to 2 px).
     @property
     def cx_px(self) -> float:
-        return 0.5 * self.width_px - 0.5
+        return 0.5 * self.width_px
 
     @property
     def cy_px(self) -> float:
-        return 0.5 * self.height_px - 0.5
+        return 0.5 * self.height_px - 1.0
 
     @property
     def vfov_rad(self) -> float:
@@ -389,8 +400,101 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class GateGeometryConfig:
+    """The gate the perception layer looks for (DESIGN.md section 4: giant-slalom poles and panels)."""
+
+    pole_height_m: float = fld(1.8, lo=0.5, hi=3.0, unit="m")
+    pole_diameter_m: float = fld(0.04, lo=0.005, hi=0.2, unit="m")
+    panel_width_m: float = fld(0.5, lo=0.1, hi=2.0, unit="m", doc="panel width, outer edge at the pole")
+    panel_height_m: float = fld(0.75, lo=0.1, hi=2.0, unit="m")
+    panel_bottom_m: float = fld(1.0, lo=0.0, hi=2.5, unit="m", doc="panel bottom edge above the snow")
+    nominal_width_m: float = fld(4.0, lo=1.0, hi=12.0, unit="m", doc="pole-to-pole width assumed for one pole")
+    min_width_m: float = fld(2.5, lo=0.5, hi=12.0, unit="m", doc="narrowest plausible gate (pairing)")
+    max_width_m: float = fld(7.0, lo=1.0, hi=20.0, unit="m", doc="widest plausible gate (pairing)")
+
+    def validate(self) -> None:
+        if self.panel_bottom_m + self.panel_height_m > self.pole_height_m:
+            raise ConfigError("", "panel_height_m", "the panel must end below the pole top")
+        if not self.min_width_m <= self.nominal_width_m <= self.max_width_m:
+            raise ConfigError("", "nominal_width_m", "must lie between min_width_m and max_width_m")
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """OpenCV gate/obstacle detector: HSV thresholds, shape filters, range noise model."""
+
+    input_order: Literal["rgb", "bgr"] = fld("rgb", doc="channel order of the frames given to the detector")
+    saturation_min: float = fld(0.45, lo=0.05, hi=1.0, doc="HSV saturation (0..1) of gate colour pixels")
+    value_min: float = fld(0.15, lo=0.0, hi=1.0, doc="HSV value (0..1) of gate colour pixels")
+    red_hue_max_deg: float = fld(18.0, lo=1.0, hi=60.0, unit="deg", doc="red: hue <= this or >= 360 - this")
+    blue_hue_min_deg: float = fld(200.0, lo=150.0, hi=260.0, unit="deg")
+    blue_hue_max_deg: float = fld(260.0, lo=200.0, hi=300.0, unit="deg")
+    min_panel_area_px: int = fld(10, lo=1, hi=10000, unit="px", doc="smallest colour blob kept")
+    max_range_m: float = fld(30.0, lo=2.0, hi=200.0, unit="m", doc="farthest gate reported")
+    min_fill: float = fld(0.6, lo=0.0, hi=1.0, doc="blob area over its fitted parallelogram (rectangularity)")
+    min_aspect: float = fld(0.9, lo=0.1, hi=10.0, doc="panel height/width, lower bound")
+    max_aspect: float = fld(4.5, lo=0.5, hi=20.0, doc="panel height/width, upper bound")
+    range_consistency: float = fld(0.3, lo=0.05, hi=2.0,
+                                   doc="largest relative gap between the size and elevation ranges of a panel")
+    max_dark_below: float = fld(0.5, lo=0.0, hi=1.0,
+                                doc="largest dark fraction right below a panel (skier-like distractors)")
+    dark_value_max: float = fld(0.5, lo=0.05, hi=0.95, doc="HSV value (0..1) below which a pixel is dark")
+    rock_saturation_max: float = fld(0.6, lo=0.05, hi=1.0, doc="dark pixels less saturated than this are rock")
+    tree_hue_min_deg: float = fld(70.0, lo=30.0, hi=180.0, unit="deg")
+    tree_hue_max_deg: float = fld(170.0, lo=60.0, hi=200.0, unit="deg")
+    tree_saturation_min: float = fld(0.35, lo=0.05, hi=1.0)
+    min_obstacle_area_px: int = fld(12, lo=1, hi=10000, unit="px")
+    obstacle_height_m: float = fld(0.5, lo=0.05, hi=5.0, unit="m", doc="rock height assumed for plausibility")
+    pixel_sigma_px: float = fld(0.35, lo=0.01, hi=5.0, unit="px", doc="edge/centroid localisation noise")
+    height_sigma_m: float = fld(0.06, lo=0.0, hi=1.0, unit="m",
+                                doc="gate base off the local snow plane (bumps, slope change), 1 sigma")
+    lateral_sigma_m: float = fld(0.05, lo=0.0, hi=1.0, unit="m", doc="floor of the lateral position sigma")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Gate tracker: one Kalman filter per gate, Hungarian assignment, M-of-N confirmation."""
+
+    gate_probability: float = fld(0.999, lo=0.5, hi=0.999999, doc="chi-square gate of the Mahalanobis test")
+    confirm_hits: int = fld(3, lo=1, hi=50, doc="M of M-of-N confirmation")
+    confirm_window: int = fld(5, lo=1, hi=50, doc="N of M-of-N confirmation")
+    delete_misses: int = fld(6, lo=1, hi=100, doc="consecutive misses in view that delete a confirmed track")
+    visible_margin_px: float = fld(8.0, lo=0.0, hi=200.0, unit="px", doc="in view: panel this far inside")
+    visible_min_range_m: float = fld(3.0, lo=0.0, hi=50.0, unit="m", doc="closer gates are not expected seen")
+    visible_max_range_m: float = fld(20.0, lo=1.0, hi=200.0, unit="m", doc="farther gates are not expected seen")
+    max_init_range_m: float = fld(25.0, lo=1.0, hi=200.0, unit="m", doc="farthest detection that starts a track")
+    forget_behind_m: float = fld(6.0, lo=0.0, hi=100.0, unit="m", doc="tracks this far behind are dropped")
+    drift_sigma_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m/sqrt(s)",
+                               doc="process noise: odometry drift relative to the gates")
+    odometry_sigma_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m", doc="odometry position noise per frame")
+    heading_sigma_deg: float = fld(0.5, lo=0.0, hi=20.0, unit="deg", doc="odometry heading noise per frame")
+    width_sigma_m: float = fld(0.6, lo=0.01, hi=10.0, unit="m", doc="prior sigma of a gate width seen alone")
+    color_mismatch_cost: float = fld(9.0, lo=0.0, hi=1000.0, doc="added to the assignment cost (chi^2 units)")
+    obstacle_merge_m: float = fld(1.5, lo=0.1, hi=10.0, unit="m", doc="obstacle detections this close merge")
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """Oracle perception: ground-truth gates in the field of view, noisy, with dropout and delay."""
+
+    max_range_m: float = fld(25.0, lo=1.0, hi=500.0, unit="m")
+    min_range_m: float = fld(1.0, lo=0.0, hi=50.0, unit="m")
+    hfov_deg: float = fld(70.0, lo=1.0, hi=360.0, unit="deg", doc="field of view around the heading")
+    position_sigma_m: float = fld(0.05, lo=0.0, hi=10.0, unit="m", doc="position noise at zero range")
+    position_sigma_per_m: float = fld(0.01, lo=0.0, hi=1.0, unit="m/m", doc="noise growth with range")
+    width_sigma_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m")
+    dropout_probability: float = fld(0.0, lo=0.0, hi=1.0, doc="chance a gate in view is missed in a report")
+    delay_s: float = fld(0.0, lo=0.0, hi=5.0, unit="s", doc="report latency")
+    forget_behind_m: float = fld(6.0, lo=0.0, hi=100.0, unit="m", doc="gates this far behind are dropped")
+
+
+@dataclass(frozen=True)
 class PerceptionConfig:
     mode: Literal["vision", "oracle"] = fld("vision", doc="vision: camera+detector+tracker; oracle: truth+noise")
+    gate: GateGeometryConfig = section(GateGeometryConfig)
+    detector: DetectorConfig = section(DetectorConfig)
+    tracker: TrackerConfig = section(TrackerConfig)
+    oracle: OracleConfig = section(OracleConfig)
 
 
 @dataclass(frozen=True)
@@ -399,9 +503,160 @@ class PlannerConfig:
 
 
 @dataclass(frozen=True)
+class FuzzyTermConfig:
+    """One membership function: the trapezoid (a, b, c, d), a <= b <= c <= d, a < d.
+
+    Membership rises from 0 at a to 1 at b, stays 1 up to c, falls to 0 at d; a triangle has b == c, a
+    shoulder at the universe's edge has a == b (left) or c == d (right).
+    """
+
+    name: str = fld("", doc="term label used by the rules")
+    points: tuple[float, float, float, float] = fld((0.0, 0.0, 0.0, 1.0), doc="trapezoid corners a, b, c, d")
+
+
+@dataclass(frozen=True)
+class FuzzyVariableConfig:
+    """A fuzzy input or output: its universe [lo, hi] (crisp inputs are clipped to it) and its terms."""
+
+    name: str = fld("", doc="variable name used by the rules")
+    lo: float = fld(0.0, doc="universe lower bound")
+    hi: float = fld(1.0, doc="universe upper bound")
+    terms: tuple[FuzzyTermConfig, ...] = fld((), doc="membership functions")
+
+    def validate(self) -> None:
+        if not self.name.isidentifier():
+            raise ConfigError("", "name", f"{self.name!r} is not an identifier")
+        if not self.hi > self.lo:
+            raise ConfigError("", "hi", f"{self.hi:g} must exceed lo {self.lo:g}")
+        if not self.terms:
+            raise ConfigError("", "terms", "at least one term is needed")
+        names = [t.name for t in self.terms]
+        for i, term in enumerate(self.terms):
+            a, b, c, d = term.points
+            if not term.name.isidentifier() or names.count(term.name) > 1:
+                raise ConfigError("", f"terms[{i}].name", f"{term.name!r} must be a unique identifier")
+            if not (self.lo <= a <= b <= c <= d <= self.hi and a < d):
+                raise ConfigError("", f"terms[{i}].points", f"{list(term.points)} must satisfy lo <= a <= b "
+                                  f"<= c <= d <= hi with a < d (universe [{self.lo:g}, {self.hi:g}])")
+
+
+@dataclass(frozen=True)
+class FuzzyRuleConfig:
+    """One Mamdani rule: every ``when`` clause must hold (min), then each ``then`` clause is clipped to it."""
+
+    when: tuple[str, ...] = fld((), doc='antecedent clauses "input is term", combined with AND (min)')
+    then: tuple[str, ...] = fld((), doc='consequent clauses "output is term"')
+
+
+def _tri(name: str, a: float, b: float, c: float) -> FuzzyTermConfig:
+    return FuzzyTermConfig(name, (a, b, b, c))
+
+
+def _trap(name: str, a: float, b: float, c: float, d: float) -> FuzzyTermConfig:
+    return FuzzyTermConfig(name, (a, b, c, d))
+
+
+@dataclass(frozen=True)
+class FuzzyConfig:
+    """The fuzzy regulator of paper section 3.3: membership functions and rules are data.
+
+    Inputs (names fixed, the controller feeds them): ``index`` (stability index, eq. 14), ``index_rate``
+    (its rate, 1/s), ``movement`` (|rate of the radial acceleration|, m/s^3), ``torso_saturation``
+    (how far the trunk already leans toward stability, fraction of its range). Outputs: ``trunk``
+    (authority of the torso: 0 trunk back to zero, 1 trunk to the balancing lean) and ``legs``
+    (edging reduction, fraction of ``edging_correction_max_deg``); both are clipped to [0, 1].
+    Paper rule: index below 0.5, slow torso motion toward stability; above 0.5, trunk returns to zero
+    and the legs keep stability; torso saturated, the legs reduce edging.
+    """
+
+    INPUT_NAMES: typing.ClassVar[tuple[str, ...]] = ("index", "index_rate", "movement", "torso_saturation")
+    OUTPUT_NAMES: typing.ClassVar[tuple[str, ...]] = ("trunk", "legs")
+
+    inputs: tuple[FuzzyVariableConfig, ...] = fld((
+        FuzzyVariableConfig("index", -1.0, 1.0, (_trap("critical", -1.0, -1.0, -0.1, 0.1),
+                                                 _trap("low", -0.1, 0.1, 0.4, 0.6),
+                                                 _trap("high", 0.4, 0.6, 1.0, 1.0))),
+        FuzzyVariableConfig("index_rate", -4.0, 4.0, (_trap("falling", -4.0, -4.0, -0.8, 0.0),
+                                                      _tri("steady", -0.8, 0.0, 0.8),
+                                                      _trap("rising", 0.0, 0.8, 4.0, 4.0))),
+        FuzzyVariableConfig("movement", 0.0, 10.0, (_trap("steady", 0.0, 0.0, 0.5, 2.0),
+                                                    _trap("transition", 0.5, 2.0, 10.0, 10.0))),
+        FuzzyVariableConfig("torso_saturation", 0.0, 1.0, (_trap("free", 0.0, 0.0, 0.6, 0.9),
+                                                           _trap("saturated", 0.6, 0.9, 1.0, 1.0))),
+    ), doc="input variables (names fixed)")
+    outputs: tuple[FuzzyVariableConfig, ...] = fld((
+        FuzzyVariableConfig("trunk", -0.5, 1.5, (_tri("zero", -0.5, 0.0, 0.5), _tri("half", 0.0, 0.5, 1.0),
+                                                 _tri("full", 0.5, 1.0, 1.5))),
+        FuzzyVariableConfig("legs", -0.5, 1.5, (_tri("none", -0.5, 0.0, 0.5), _tri("some", 0.0, 0.5, 1.0),
+                                                _tri("strong", 0.5, 1.0, 1.5))),
+    ), doc="output variables (names fixed); universes reach past [0, 1]: a lone term's centroid is its peak")
+    rules: tuple[FuzzyRuleConfig, ...] = fld((
+        FuzzyRuleConfig(("index is high",), ("trunk is zero", "legs is none")),
+        FuzzyRuleConfig(("index is low", "index_rate is falling"), ("trunk is full",)),
+        FuzzyRuleConfig(("index is low", "index_rate is steady"), ("trunk is full",)),
+        FuzzyRuleConfig(("index is low", "index_rate is rising"), ("trunk is half",)),
+        FuzzyRuleConfig(("index is high", "index_rate is falling", "movement is transition"),
+                        ("trunk is half",)),
+        FuzzyRuleConfig(("index is low", "torso_saturation is free"), ("legs is none",)),
+        FuzzyRuleConfig(("index is low", "torso_saturation is saturated"), ("legs is strong",)),
+        FuzzyRuleConfig(("index is low", "index_rate is falling", "movement is transition"),
+                        ("legs is some",)),
+        FuzzyRuleConfig(("index is critical",), ("trunk is full", "legs is strong")),
+    ), doc="Mamdani rules (min AND, min implication, max aggregation)")
+    grid_points: int = fld(201, lo=11, hi=10001,
+                           doc="samples of each output universe (centroid defuzzification)")
+
+    def validate(self) -> None:
+        for key, variables, expected in (("inputs", self.inputs, self.INPUT_NAMES),
+                                         ("outputs", self.outputs, self.OUTPUT_NAMES)):
+            names = [v.name for v in variables]
+            if sorted(names) != sorted(expected):
+                raise ConfigError("", key, f"names {names} must be exactly {list(expected)}")
+            for i, var in enumerate(variables):
+                try:
+                    var.validate()
+                except ConfigError as exc:
+                    raise ConfigError("", f"{key}[{i}].{exc.key}", exc.reason) from None
+        terms_in = {v.name: {t.name for t in v.terms} for v in self.inputs}
+        terms_out = {v.name: {t.name for t in v.terms} for v in self.outputs}
+        if not self.rules:
+            raise ConfigError("", "rules", "at least one rule is needed")
+        for i, rule in enumerate(self.rules):
+            for part, clauses, terms in (("when", rule.when, terms_in), ("then", rule.then, terms_out)):
+                if not clauses:
+                    raise ConfigError("", f"rules[{i}].{part}", "needs at least one clause")
+                for clause in clauses:
+                    words = clause.split()
+                    if len(words) != 3 or words[1] != "is" or words[2] not in terms.get(words[0], ()):
+                        allowed = "; ".join(f"{k}: {'|'.join(sorted(v))}" for k, v in terms.items())
+                        raise ConfigError("", f"rules[{i}].{part}", f"{clause!r} is not 'variable is term' "
+                                          f"({allowed})")
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
+    """The stability controller (control/, paper section 3; DESIGN.md section 5)."""
+
     torso: Literal["locked", "controlled"] = fld("controlled", doc="trunk held at zero, or fuzzy-controlled")
     max_edging_deg: float = fld(35.0, lo=1.0, hi=60.0, unit="deg")
+    leg_speed_mps: float = fld(0.10, lo=0.001, hi=5.0, unit="m/s",
+                               doc="leg reference speed limit (capped at robot.leg_speed_limit_mps)")
+    leg_accel_mps2: float = fld(1.0, lo=0.01, hi=100.0, unit="m/s^2", doc="leg reference acceleration limit")
+    trunk_speed_radps: float = fld(0.6, lo=0.01, hi=50.0, unit="rad/s",
+                                   doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
+    trunk_accel_radps2: float = fld(4.0, lo=0.01, hi=1000.0, unit="rad/s^2",
+                                    doc="trunk reference acceleration limit")
+    trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
+                               doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
+    edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",
+                                           doc="edging the legs remove at full fuzzy leg output")
+    rate_filter_tau_s: float = fld(0.05, lo=0.0, hi=5.0, unit="s",
+                                   doc="low-pass of the stability-index rate and of the radial jerk")
+    accel_filter_tau_s: float = fld(0.03, lo=0.0, hi=5.0, unit="s",
+                                    doc="low-pass of the joint accelerations estimated from measured rates")
+    edging_mismatch_deg: float = fld(4.0, lo=0.1, hi=90.0, unit="deg",
+                                     doc="base roll vs leg kinematics beyond which a ski is off the snow")
+    fuzzy: FuzzyConfig = section(FuzzyConfig)
 
 
 @dataclass(frozen=True)

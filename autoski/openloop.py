@@ -1,0 +1,49 @@
+"""Open-loop drivers: look at the physics before the autonomy exists (issue "Simulation core").
+
+``ConstantEdging`` holds an edging angle by setting the leg lengths through the edging law of
+DESIGN.md section 4, theta = atan((l_right - l_left) / spacing) with l_left + l_right constant,
+reaching it with a smooth, speed-limited leg motion (a leg-speed step throws the robot over).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from autoski.config import Config
+from autoski.runner import DriverInfo
+from sim.course import Course
+from sim.messages import JointCommand, StepResult
+
+
+def legs_for_edging(edging_rad: float, spacing_m: float) -> tuple[float, float]:
+    """(q_left, q_right) with q_right - q_left = spacing tan(theta) and q_left + q_right = 0."""
+    half = 0.5 * spacing_m * math.tan(edging_rad)
+    return -half, half
+
+
+class ConstantEdging:
+    """Ramp the legs to a constant edging and hold it; trunk at zero."""
+
+    def __init__(self, edging_rad: float, leg_rate_mps: float = 0.05) -> None:
+        self.edging_rad = edging_rad
+        self.leg_rate_mps = leg_rate_mps
+        self._q = 0.0
+        self._dt = 0.01
+        self._target = 0.0
+
+    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
+        stroke = config.robot.leg_stroke_m
+        _, q = legs_for_edging(self.edging_rad, config.robot.leg_spacing_m)
+        self._target = max(-stroke, min(stroke, q))
+        self._q = 0.0
+        self._dt = 1.0 / config.sim.control_hz
+
+    def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
+        step = self.leg_rate_mps * self._dt
+        self._q += max(-step, min(step, self._target - self._q))
+        cmd = JointCommand(leg_left_m=-self._q, leg_right_m=self._q, trunk_rad=0.0)
+        return cmd, DriverInfo(edging_cmd_rad=self.edging_rad, planner_status="open_loop")
+
+    def summary(self) -> dict[str, Any]:
+        return {"mode": "none"}

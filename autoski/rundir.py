@@ -1,0 +1,44 @@
+"""The run directory of DESIGN.md section 6: config.yaml, course.yaml, metrics.json, trace.csv, plots.
+
+``prepare_out_dir`` refuses an existing directory unless forced (nothing already written is lost
+by accident); ``write_run`` writes every file of one episode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from autoski.config import Config, ConfigError, to_mapping, write_yaml
+from autoski.plots import course_map, forces_plot, speed_plot, zmp_plot
+from autoski.runner import EpisodeResult
+from autoski.trace import write_trace
+from sim.course import Course, save_course
+
+
+def prepare_out_dir(path: Path, force: bool) -> None:
+    if path.exists() and not path.is_dir():
+        raise ConfigError(str(path), "--out", "exists and is not a directory")
+    if path.exists() and any(path.iterdir()) and not force:
+        raise ConfigError(str(path), "--out", "exists and is not empty (use --force to overwrite its run files)")
+    path.mkdir(parents=True, exist_ok=True)
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    path.write_text(json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def write_run(out: Path, course: Course, config: Config, result: EpisodeResult, label: str,
+              passage_points: list[tuple[float, float]] | None = None) -> None:
+    write_yaml(out / "config.yaml", to_mapping(config))
+    save_course(course, out / "course.yaml")
+    write_json(out / "metrics.json", result.metrics)
+    write_trace(out / "trace.csv", result.rows)
+    runs = [(label, result.rows)]
+    course_map(course, out / "track.png", tracks=runs, passage_points=passage_points or [],
+               title=f"{course.name}: {label} ({result.status.value})", cell_m=config.sim.terrain_cell_m)
+    if result.rows:
+        forces_plot(runs, out / "forces.png")
+        zmp_plot(runs, out / "zmp.png")
+        speed_plot(runs, out / "speed.png")

@@ -1,0 +1,123 @@
+"""The episode runner: the one place that wires the loop (DESIGN.md section 2).
+
+``run_episode`` resets the simulator on a course, then each control tick hands the step result
+(observation and truth) to a ``Driver`` (the open-loop drivers of ``autoski.openloop`` or the
+autonomy stack), applies the joint command it returns, and records a ``TraceRow``. It ends when
+the simulator says finished, fell or timeout; an exception inside the loop or a numerical blow-up
+ends it with status ``error`` and the trace so far kept. Metrics follow from the trace and the
+last truth (``autoski.metrics``).
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from tqdm import tqdm
+
+from autoski.config import Config
+from autoski.metrics import episode_metrics
+from autoski.trace import TraceRow
+from sim.course import Course
+from sim.messages import EpisodeStatus, JointCommand, StepResult
+from sim.simulator import Simulator
+
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class DriverInfo:
+    """What a driver reports each tick for the trace (NaN where it does not produce a value)."""
+
+    kappa_cmd_1pm: float = NAN
+    edging_cmd_rad: float = NAN
+    zmp_y_est_m: float = NAN
+    stability_index: float = NAN
+    planner_status: str = ""
+    tracks_confirmed: int = 0
+
+
+class Driver(Protocol):
+    """Turns each step result into the next joint command."""
+
+    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None: ...
+
+    def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]: ...
+
+    def summary(self) -> dict[str, Any]: ...
+
+
+@dataclass
+class EpisodeResult:
+    status: EpisodeStatus
+    metrics: dict[str, Any]
+    rows: list[TraceRow] = field(default_factory=list)
+    error: str = ""
+
+
+FrameHook = Callable[[StepResult, DriverInfo], None]
+
+
+def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
+    tr = result.truth
+    ob = result.observation
+    return TraceRow(
+        t_s=tr.t_s, x_m=tr.x_m, y_m=tr.y_m, heading_rad=tr.heading_rad, speed_mps=tr.speed_mps,
+        edging_rad=tr.edging_rad, trunk_rad=tr.trunk_rad, kappa_cmd_1pm=info.kappa_cmd_1pm, radius_m=tr.radius_m,
+        f_left_n=tr.f_left_n, f_right_n=tr.f_right_n, zmp_y_true_m=tr.zmp_y_m, zmp_y_est_m=info.zmp_y_est_m,
+        stability_index=info.stability_index, stability_index_true=tr.stability_index, kappa_1pm=tr.kappa_1pm,
+        leg_left_m=ob.leg_left_m, leg_right_m=ob.leg_right_m, leg_left_cmd_m=cmd.leg_left_m,
+        leg_right_cmd_m=cmd.leg_right_m, trunk_cmd_rad=cmd.trunk_rad, edging_cmd_rad=info.edging_cmd_rad,
+        lateral_accel_mps2=tr.lateral_accel_mps2, skidding=int(tr.skidding), next_gate=tr.next_gate,
+        planner_status=info.planner_status, tracks_confirmed=info.tracks_confirmed)
+
+
+def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, render: bool,
+                progress: bool = False, on_tick: FrameHook | None = None) -> EpisodeResult:
+    """Ski ``course`` with ``driver``; ``render`` turns the camera on (vision needs it)."""
+    sim = Simulator()
+    rows: list[TraceRow] = []
+    wall0 = time.perf_counter()
+    status = EpisodeStatus.ERROR
+    error = ""
+    last: StepResult | None = None
+    bar = tqdm(total=round(course.finish_x_m - course.start.x_m), unit="m", disable=not progress,
+               desc=course.name, leave=False)
+    try:
+        result = sim.reset(course, config, seed, render=render)
+        last = result
+        driver.reset(course, config, seed, result)
+        status = result.status
+        done_m = 0
+        while result.status is EpisodeStatus.RUNNING:
+            cmd, info = driver.act(result)
+            rows.append(_row(result, cmd, info))
+            if on_tick is not None:
+                on_tick(result, info)
+            result = sim.step(cmd)
+            last = result
+            status = result.status
+            ahead = int(result.truth.x_m - course.start.x_m)
+            if ahead > done_m:
+                bar.update(ahead - done_m)
+                done_m = ahead
+        if last is not None:
+            rows.append(_row(last, sim.dynamics.targets, DriverInfo()))
+        if status is EpisodeStatus.ERROR:
+            error = last.truth.end_reason if last is not None else "error"
+    except Exception as exc:  # an episode's failure is its result, never the caller's crash
+        status = EpisodeStatus.ERROR
+        error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
+    finally:
+        bar.close()
+        sim.close()
+    wall = time.perf_counter() - wall0
+    metrics = episode_metrics(course, config, status, rows, last.truth if last else None, wall,
+                              driver.summary())
+    if error:
+        metrics["error"] = error.splitlines()[0] if error else ""
+    return EpisodeResult(status=status, metrics=metrics, rows=rows, error=error)
+

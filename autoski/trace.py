@@ -1,0 +1,82 @@
+"""The episode trace: one row per control tick, written as ``trace.csv`` (DESIGN.md section 6).
+
+The first columns are the contract of DESIGN.md (t_s, x_m, y_m, heading_rad, speed_mps, edging_rad,
+trunk_rad, kappa_cmd_1pm, radius_m, f_left_n, f_right_n, zmp_y_true_m, zmp_y_est_m,
+stability_index); the rest add what the plots and the batch store use. Values a run does not
+produce (the controller's ZMP estimate in a constant-edging open-loop run) are NaN, written empty.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class TraceRow:
+    t_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    speed_mps: float
+    edging_rad: float
+    trunk_rad: float
+    kappa_cmd_1pm: float
+    radius_m: float
+    f_left_n: float
+    f_right_n: float
+    zmp_y_true_m: float
+    zmp_y_est_m: float
+    stability_index: float
+    stability_index_true: float
+    kappa_1pm: float
+    leg_left_m: float
+    leg_right_m: float
+    leg_left_cmd_m: float
+    leg_right_cmd_m: float
+    trunk_cmd_rad: float
+    edging_cmd_rad: float
+    lateral_accel_mps2: float
+    skidding: int
+    next_gate: int
+    planner_status: str
+    tracks_confirmed: int
+
+
+COLUMNS = tuple(f.name for f in dataclasses.fields(TraceRow))
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return ""
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return f"{value:.6g}"
+    return str(value)
+
+
+def write_trace(path: Path, rows: list[TraceRow]) -> None:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow([_fmt(getattr(row, c)) for c in COLUMNS])
+
+
+def read_trace(path: Path) -> dict[str, list[float]]:
+    """Numeric columns of a trace.csv (empty cells as NaN; text columns skipped)."""
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        cols: dict[str, list[float]] = {}
+        for rec in reader:
+            for k, v in rec.items():
+                try:
+                    val = float(v) if v != "" else math.nan
+                except ValueError:
+                    continue
+                cols.setdefault(k, []).append(val)
+    return cols

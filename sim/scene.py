@@ -1,0 +1,328 @@
+"""The world scene and the trunk camera (DESIGN.md section 4, "World scene and camera"; paper 2.3).
+
+A second pybullet client (DIRECT, TinyRenderer) holds what the camera sees: the terrain mesh (the
+physics grid itself, cut into tiles), the gates (two poles 1.8 m high and 4 cm thick, each with a
+0.5 m x 0.75 m panel whose bottom edge is 1.0 m above the snow, hanging toward the other pole),
+obstacles (rocks and trees), optional red/blue skier-like distractors, and a visual copy of the
+robot posed from the dynamics. ``render`` draws the 320x240 view of the camera on top of the
+trunk, pitched down, and returns RGB, metric depth and a segmentation mask whose ids map to
+labelled objects. Only the terrain tiles the camera can see are drawn (the rest are made
+transparent, which TinyRenderer skips).
+
+Camera convention (shared with perception): the optical frame is OpenCV's (x right, y down,
+z forward); pixel centres are integers, u = fx X/Z + cx with the principal point of
+``CameraConfig`` (TinyRenderer's: (W/2, H/2 - 1)).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import NDArray
+
+from autoski.config import Config
+from sim.course import Course
+from sim.robot_model import LINK_NAMES, RobotGeometry, robot_urdf
+from sim.terrain import Terrain
+
+POLE_HEIGHT_M = 1.8
+POLE_RADIUS_M = 0.02
+PANEL_WIDTH_M = 0.5
+PANEL_HEIGHT_M = 0.75
+PANEL_BOTTOM_M = 1.0
+PANEL_THICKNESS_M = 0.01
+
+GATE_RGBA = {"red": (0.85, 0.10, 0.10, 1.0), "blue": (0.10, 0.20, 0.85, 1.0)}
+SNOW_RGBA = (0.93, 0.95, 1.0, 1.0)
+ROCK_RGBA = (0.35, 0.30, 0.25, 1.0)
+TREE_RGBA = (0.10, 0.35, 0.12, 1.0)
+DARK_RGBA = (0.15, 0.15, 0.18, 1.0)
+
+
+class LabelKind(Enum):
+    TERRAIN = "terrain"
+    POLE = "pole"
+    PANEL = "panel"
+    OBSTACLE = "obstacle"
+    DISTRACTOR = "distractor"
+    ROBOT = "robot"
+
+
+@dataclass(frozen=True)
+class Label:
+    kind: LabelKind
+    index: int  # gate, obstacle or distractor index (-1 for terrain and robot)
+    part: int = 0  # pole 0 = left (+y), 1 = right
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera optical frame (OpenCV axes) in W: position and rotation matrix (columns = camera axes in W)."""
+
+    position_w: NDArray[np.float64]
+    rotation_w: NDArray[np.float64]
+
+    def quaternion_xyzw(self) -> tuple[float, float, float, float]:
+        return rotation_to_quaternion(self.rotation_w)
+
+
+@dataclass(frozen=True)
+class Image:
+    rgb: NDArray[np.uint8]  # (H, W, 3)
+    depth_m: NDArray[np.float32]  # (H, W) distance along the optical axis
+    segmentation: NDArray[np.int32]  # (H, W) pybullet body ids, -1 for background
+
+
+def rotation_to_quaternion(r: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """Rotation matrix to (x, y, z, w), w >= 0."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = (
+            (r[2, 1] - r[1, 2]) / s,
+            (r[0, 2] - r[2, 0]) / s,
+            (r[1, 0] - r[0, 1]) / s,
+            0.25 * s,
+        )
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2.0
+        q = (0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s)
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2.0
+        q = ((r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s)
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
+        q = ((r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s)
+    x, y, z, w = (float(v) for v in q)
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    return (x / n, y / n, z / n, w / n)
+
+
+def quaternion_to_rotation(q: tuple[float, float, float, float]) -> NDArray[np.float64]:
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def camera_in_trunk(pitch_down_rad: float) -> NDArray[np.float64]:
+    """Rotation of the optical frame in the trunk frame (x forward, y left, z up), pitched down."""
+    c, s = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
+    forward = np.array([c, 0.0, -s])
+    right = np.array([0.0, -1.0, 0.0])
+    down = np.cross(forward, right)
+    return np.stack([right, down, forward], axis=1)
+
+
+def gate_pole_bases(course: Course, terrain: Terrain) -> NDArray[np.float64]:
+    """(n_gates, 2, 3) world positions of the pole bases on the snow (left pole first)."""
+    out = np.zeros((len(course.gates), 2, 3))
+    for i, g in enumerate(course.gates):
+        for k, (px, py) in enumerate(g.poles()):
+            out[i, k] = (px, py, float(terrain.height(px, py)))
+    return out
+
+
+class Scene:
+    """The render client: terrain tiles, gates, obstacles, distractors and the robot's visual copy."""
+
+    def __init__(self, config: Config, course: Course, terrain: Terrain, rng: np.random.Generator) -> None:
+        self.config = config
+        self.course = course
+        self.terrain = terrain
+        cam = config.camera
+        self.cid = pb.connect(pb.DIRECT)
+        cid = self.cid
+        self.labels: dict[int, Label] = {}
+        # terrain tiles
+        self.tiles: list[tuple[int, tuple[float, float, float, float]]] = []
+        for verts, tris, bounds in terrain.mesh_tiles(config.sim.render_tile_m):
+            vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
+                                      rgbaColor=SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid)
+            body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
+            self.tiles.append((body, bounds))
+            self.labels[body] = Label(LabelKind.TERRAIN, -1)
+        self._tile_visible = [True] * len(self.tiles)
+        # gates
+        self.pole_bases = gate_pole_bases(course, terrain)
+        pole_vs = {c: pb.createVisualShape(pb.GEOM_CYLINDER, radius=POLE_RADIUS_M, length=POLE_HEIGHT_M,
+                                           rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
+                   for c, rgba in GATE_RGBA.items()}
+        panel_vs = {c: pb.createVisualShape(pb.GEOM_BOX, halfExtents=[PANEL_THICKNESS_M / 2, PANEL_WIDTH_M / 2,
+                                                                       PANEL_HEIGHT_M / 2],
+                                            rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
+                    for c, rgba in GATE_RGBA.items()}
+        for i, g in enumerate(course.gates):
+            for k in range(2):
+                base = self.pole_bases[i, k]
+                pole = pb.createMultiBody(0.0, -1, pole_vs[g.color],
+                                          [base[0], base[1], base[2] + POLE_HEIGHT_M / 2], physicsClientId=cid)
+                self.labels[pole] = Label(LabelKind.POLE, i, k)
+                inward = -1.0 if k == 0 else 1.0  # left pole's panel hangs toward -y
+                py = base[1] + inward * (POLE_RADIUS_M + PANEL_WIDTH_M / 2)
+                pz = float(terrain.height(base[0], py)) + PANEL_BOTTOM_M + PANEL_HEIGHT_M / 2
+                panel = pb.createMultiBody(0.0, -1, panel_vs[g.color], [base[0], py, pz], physicsClientId=cid)
+                self.labels[panel] = Label(LabelKind.PANEL, i, k)
+        # obstacles
+        self.obstacle_positions = np.zeros((len(course.obstacles), 3))
+        for i, o in enumerate(course.obstacles):
+            z = float(terrain.height(o.x_m, o.y_m))
+            self.obstacle_positions[i] = (o.x_m, o.y_m, z)
+            if o.kind == "rock":
+                vs = pb.createVisualShape(pb.GEOM_MESH, meshScale=[1, 1, 1], rgbaColor=ROCK_RGBA,
+                                          specularColor=[0, 0, 0], physicsClientId=cid,
+                                          **_dome_mesh(o.radius_m, 0.5))
+            else:
+                vs = pb.createVisualShape(pb.GEOM_MESH, rgbaColor=TREE_RGBA, specularColor=[0, 0, 0],
+                                          physicsClientId=cid, **_cone_mesh(o.radius_m, 2.0))
+            body = pb.createMultiBody(0.0, -1, vs, [o.x_m, o.y_m, z - 0.05], physicsClientId=cid)
+            self.labels[body] = Label(LabelKind.OBSTACLE, i)
+        # distractors: skier-like figures beside the course, red or blue jackets
+        self.distractor_positions = np.zeros((config.sim.distractors, 3))
+        for i in range(config.sim.distractors):
+            x = float(rng.uniform(course.start.x_m + 10.0, course.finish_x_m))
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            y = side * float(rng.uniform(5.0, course.slope.width_m / 2.0 - 2.0))
+            z = float(terrain.height(x, y))
+            color = "red" if rng.random() < 0.5 else "blue"
+            legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
+                                        physicsClientId=cid)
+            jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
+                                          physicsClientId=cid)
+            b1 = pb.createMultiBody(0.0, -1, legs, [x, y, z + 0.4], physicsClientId=cid)
+            b2 = pb.createMultiBody(0.0, -1, jacket, [x, y, z + 1.2], physicsClientId=cid)
+            self.labels[b1] = Label(LabelKind.DISTRACTOR, i)
+            self.labels[b2] = Label(LabelKind.DISTRACTOR, i)
+            self.distractor_positions[i] = (x, y, z)
+        # the robot's visual copy
+        self._tmp = tempfile.TemporaryDirectory(prefix="autoski-scene-")
+        path = Path(self._tmp.name) / "robot.urdf"
+        path.write_text(robot_urdf(config.robot, config.ski), encoding="utf-8")
+        self.robot = pb.loadURDF(str(path), [course.start.x_m, course.start.y_m, 0.0], physicsClientId=cid)
+        self.labels[self.robot] = Label(LabelKind.ROBOT, -1)
+        self.projection = pb.computeProjectionMatrixFOV(math.degrees(cam.vfov_rad), cam.width_px / cam.height_px,
+                                                        cam.near_m, cam.far_m, physicsClientId=cid)
+        self._cam_rot_trunk = camera_in_trunk(math.radians(cam.pitch_down_deg))
+        self._camera_offset = RobotGeometry.of(config.robot, cam.mount_above_trunk_m).camera_in_trunk
+
+    def close(self) -> None:
+        if pb.isConnected(self.cid):
+            pb.disconnect(self.cid)
+        self._tmp.cleanup()
+
+    def pose_robot(self, link_poses_w: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+                   joint_values: tuple[float, float, float]) -> None:
+        """Place the visual copy: base pose in W and the three joint values (legs, trunk)."""
+        pos, rot = link_poses_w[0]
+        pb.resetBasePositionAndOrientation(self.robot, pos.tolist(), rotation_to_quaternion(rot),
+                                           physicsClientId=self.cid)
+        leg_l, leg_r, trunk = joint_values
+        for j, v in ((LINK_NAMES.index("leg_left"), leg_l), (LINK_NAMES.index("leg_right"), leg_r),
+                     (LINK_NAMES.index("trunk"), trunk)):
+            pb.resetJointState(self.robot, j, v, physicsClientId=self.cid)
+
+    def camera_pose(self, trunk_position_w: NDArray[np.float64], trunk_rotation_w: NDArray[np.float64]) -> CameraPose:
+        """The optical frame in W from the trunk link frame in W."""
+        offset = np.array(self._camera_offset)
+        return CameraPose(position_w=trunk_position_w + trunk_rotation_w @ offset,
+                          rotation_w=trunk_rotation_w @ self._cam_rot_trunk)
+
+    def _cull(self, pose: CameraPose) -> None:
+        cam = self.config.camera
+        eye = pose.position_w
+        fwd = pose.rotation_w[:, 2]
+        heading = math.atan2(fwd[1], fwd[0])
+        # the rolled camera sees at most its diagonal half-angle sideways
+        diag = math.atan(math.hypot(cam.width_px, cam.height_px) / 2.0 / cam.fx_px)
+        half = diag + math.radians(5.0)
+        for k, (body, (x0, x1, y0, y1)) in enumerate(self.tiles):
+            cx = min(max(eye[0], x0), x1)
+            cy = min(max(eye[1], y0), y1)
+            near = math.hypot(cx - eye[0], cy - eye[1])
+            visible = near <= 1.0
+            if not visible and near <= cam.far_m:
+                for px, py in ((x0, y0), (x0, y1), (x1, y0), (x1, y1), (0.5 * (x0 + x1), 0.5 * (y0 + y1))):
+                    a = math.atan2(py - eye[1], px - eye[0]) - heading
+                    a = (a + math.pi) % (2 * math.pi) - math.pi
+                    if abs(a) <= half:
+                        visible = True
+                        break
+                if not visible:
+                    # a tile straddling the view without a corner inside: test the edge midpoints' span
+                    angles = [math.atan2(py - eye[1], px - eye[0]) - heading
+                              for px, py in ((x0, y0), (x0, y1), (x1, y0), (x1, y1))]
+                    angles = [(a + math.pi) % (2 * math.pi) - math.pi for a in angles]
+                    visible = min(angles) < 0.0 < max(angles) and max(angles) - min(angles) < math.pi
+            if visible != self._tile_visible[k]:
+                rgba = SNOW_RGBA if visible else (SNOW_RGBA[0], SNOW_RGBA[1], SNOW_RGBA[2], 0.0)
+                pb.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=self.cid)
+                self._tile_visible[k] = visible
+
+    def visible_tiles(self) -> int:
+        return sum(self._tile_visible)
+
+    def render(self, pose: CameraPose) -> Image:
+        cam = self.config.camera
+        self._cull(pose)
+        eye = pose.position_w
+        fwd = pose.rotation_w[:, 2]
+        up = -pose.rotation_w[:, 1]
+        view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist(), physicsClientId=self.cid)
+        w, h, rgba, zbuf, seg = pb.getCameraImage(
+            cam.width_px, cam.height_px, view, self.projection, shadow=0, lightDirection=[0.4, 0.3, 1.0],
+            lightAmbientCoeff=0.75, lightDiffuseCoeff=0.35, lightSpecularCoeff=0.0,
+            renderer=pb.ER_TINY_RENDERER, physicsClientId=self.cid)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+        z = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
+        near, far = cam.near_m, cam.far_m
+        depth = (far * near / (far - (far - near) * z)).astype(np.float32)
+        segm = np.asarray(seg, dtype=np.int32).reshape(h, w)
+        return Image(rgb=rgb, depth_m=depth, segmentation=segm)
+
+    def project(self, pose: CameraPose, points_w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Pixels (u, v) of world points through the same pinhole as ``render``; and whether in front."""
+        cam = self.config.camera
+        rel = (np.asarray(points_w, dtype=float) - pose.position_w) @ pose.rotation_w
+        z = rel[..., 2]
+        front = z > cam.near_m
+        zs = np.where(front, z, 1.0)
+        u = cam.fx_px * rel[..., 0] / zs + cam.cx_px
+        v = cam.fy_px * rel[..., 1] / zs + cam.cy_px
+        return np.stack([u, v], axis=-1), front
+
+
+def _dome_mesh(radius: float, height: float, n: int = 12) -> dict[str, object]:
+    """A squat rock: a ring of vertices on the snow, a raised ring and a top."""
+    verts: list[list[float]] = []
+    for k in range(n):
+        a = 2 * math.pi * k / n
+        verts.append([radius * math.cos(a), radius * math.sin(a), 0.0])
+    for k in range(n):
+        a = 2 * math.pi * (k + 0.5) / n
+        verts.append([0.7 * radius * math.cos(a), 0.7 * radius * math.sin(a), 0.7 * height])
+    verts.append([0.0, 0.0, height])
+    idx: list[int] = []
+    for k in range(n):
+        a, b = k, (k + 1) % n
+        c, d = n + k, n + (k + 1) % n
+        idx += [a, b, c, b, d, c, c, d, 2 * n]
+    return {"vertices": verts, "indices": idx}
+
+
+def _cone_mesh(radius: float, height: float, n: int = 12) -> dict[str, object]:
+    verts = [[radius * math.cos(2 * math.pi * k / n), radius * math.sin(2 * math.pi * k / n), 0.0] for k in range(n)]
+    verts.append([0.0, 0.0, height])
+    idx: list[int] = []
+    for k in range(n):
+        idx += [k, (k + 1) % n, n]
+    return {"vertices": verts, "indices": idx}

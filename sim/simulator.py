@@ -1,0 +1,360 @@
+"""The simulator API: ``reset(course, config, seed)`` and ``step(command)`` (Gymnasium-style contract).
+
+One control period per ``step``: the joint command is applied, the interaction model (paper 2.2)
+advances the skier frame on the terrain for ``physics_hz / control_hz`` physics steps, pybullet
+advances the robot under the resulting effective gravity, and the step returns what the robot
+observes (joints, IMU, speed estimate, odometry with noise and drift, the camera frame when one
+is due) and the truth (pose, loads, true ZMP, gates, collisions, falls), with the episode status.
+
+This mirrors the paper's Simulink loop (Fig. 5): "data of real turn radius are fed to the model of
+interaction, where velocity and vector of gravity are calculated and returned to the skier".
+Every random draw comes from one ``numpy.random.Generator`` seeded in ``reset``: the same course,
+config and seed give the same episode in any process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from autoski.config import Config
+from sim.course import Course
+from sim.dynamics import RobotDynamics, RobotState, quat_to_matrix
+from sim.interaction import InteractionParams, SkiContact, SkierState, advance, turn_curvature
+from sim.messages import (
+    CameraFrame,
+    EpisodeStatus,
+    JointCommand,
+    Observation,
+    OdometryPose,
+    StepResult,
+    Truth,
+)
+from sim.robot_model import JOINT_TRUNK
+from sim.scene import CameraPose, Scene, rotation_to_quaternion
+from sim.terrain import LocalFrame, Terrain
+
+G = 9.81
+UNLOADED_FRACTION = 0.02
+UNLOADED_TIME_S = 0.3
+MAX_ROLL_RAD = math.radians(70.0)
+SETTLE_S = 0.3
+STOPPED_SPEED_MPS = 0.05
+STOPPED_TIME_S = 3.0
+
+
+@dataclass
+class _Episode:
+    """Mutable episode state (one per reset)."""
+
+    course: Course
+    config: Config
+    rng: np.random.Generator
+    terrain: Terrain
+    dynamics: RobotDynamics
+    scene: Scene | None
+    skier: SkierState
+    frame: LocalFrame
+    params: InteractionParams
+    tick: int = 0
+    frame_index: int = 0
+    next_gate: int = 0
+    gates_passed: tuple[int, ...] = ()
+    gates_missed: tuple[int, ...] = ()
+    collisions: int = 0
+    in_collision: tuple[bool, ...] = ()
+    min_clearance_m: float = math.inf
+    unloaded_s: float = 0.0
+    stopped_s: float = 0.0
+    status: EpisodeStatus = EpisodeStatus.RUNNING
+    end_reason: str = ""
+    odo_drift: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    prev_base_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    last_kappa: float = 0.0
+    last_skidding: bool = False
+    last_lateral_accel: float = 0.0
+    last_heading_rate: float = 0.0
+    last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -G)
+
+
+def skier_rotation(frame: LocalFrame) -> NDArray[np.float64]:
+    """Rotation of S in W: columns heading tangent, lateral (left), snow normal."""
+    return np.stack([frame.tangent, frame.lateral, frame.normal], axis=1)
+
+
+def footprint_clearance(x: float, y: float, heading: float, half_length: float, half_width: float,
+                        ox: float, oy: float, radius: float) -> float:
+    """Distance from the skis' rectangle (centre x, y, heading) to an obstacle disc (negative: overlap)."""
+    c, s = math.cos(heading), math.sin(heading)
+    dx, dy = ox - x, oy - y
+    lx = c * dx + s * dy
+    ly = -s * dx + c * dy
+    qx = max(abs(lx) - half_length, 0.0)
+    qy = max(abs(ly) - half_width, 0.0)
+    outside = math.hypot(qx, qy)
+    if outside > 0.0:
+        return outside - radius
+    return -min(half_length - abs(lx), half_width - abs(ly)) - radius
+
+
+class Simulator:
+    """The skiing robot on a course: physics (pybullet + interaction model), scene and camera."""
+
+    def __init__(self) -> None:
+        self._ep: _Episode | None = None
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def reset(self, course: Course, config: Config, seed: int, render: bool = True) -> StepResult:
+        """Start an episode at the course's start; returns the first observation and truth."""
+        self.close()
+        rng = np.random.default_rng(seed)
+        terrain = course.terrain(config.sim.terrain_cell_m)
+        dynamics = RobotDynamics(config)
+        scene = Scene(config, course, terrain, np.random.default_rng([seed, 1])) if render else None
+        st = course.start
+        skier = SkierState(x_m=st.x_m, y_m=st.y_m, heading_rad=math.radians(st.heading_deg), speed_mps=st.speed_mps)
+        frame = terrain.local_frame(skier.x_m, skier.y_m, skier.heading_rad)
+        params = InteractionParams(mass_kg=dynamics.total_mass_kg, ski=config.ski, snow=config.snow, air=config.air)
+        ep = _Episode(course=course, config=config, rng=rng, terrain=terrain, dynamics=dynamics, scene=scene,
+                      skier=skier, frame=frame, params=params,
+                      in_collision=tuple(False for _ in course.obstacles))
+        self._ep = ep
+        # settle on the snow under the start's static gravity before the clock starts
+        dynamics.set_pose(JointCommand(0.0, 0.0, 0.0))
+        g_static = (-G * float(frame.tangent[2]), -G * float(frame.lateral[2]), -G * float(frame.normal[2]))
+        # the start is at speed: hold the skis with the snow's friction while settling
+        for _ in range(int(SETTLE_S * config.sim.physics_hz)):
+            dynamics.step([(0.0, g_static[1], g_static[2])])
+        dynamics.recenter()
+        ep.last_effective_gravity = g_static
+        ep.prev_base_velocity = dynamics.state.base_linear_velocity_s
+        return self._result(dynamics.state, render_frame=render)
+
+    def close(self) -> None:
+        if self._ep is not None:
+            self._ep.dynamics.close()
+            if self._ep.scene is not None:
+                self._ep.scene.close()
+            self._ep = None
+
+    @property
+    def terrain(self) -> Terrain:
+        return self._episode.terrain
+
+    @property
+    def course(self) -> Course:
+        return self._episode.course
+
+    @property
+    def scene(self) -> Scene | None:
+        return self._episode.scene
+
+    @property
+    def dynamics(self) -> RobotDynamics:
+        return self._episode.dynamics
+
+    @property
+    def _episode(self) -> _Episode:
+        if self._ep is None:
+            raise RuntimeError("call reset() first")
+        return self._ep
+
+    # ---- stepping -----------------------------------------------------------------------
+    def step(self, command: JointCommand) -> StepResult:
+        """Advance one control period under ``command``."""
+        ep = self._episode
+        if ep.status is not EpisodeStatus.RUNNING:
+            raise RuntimeError(f"episode is over ({ep.status.value}); call reset()")
+        cfg = ep.config
+        dyn = ep.dynamics
+        dyn.apply_targets(command)
+        state = dyn.state
+        contact = SkiContact(edging_rad=state.edging_rad, f_left_n=state.f_left_n, f_right_n=state.f_right_n,
+                             y_left_m=state.y_left_m, y_right_m=state.y_right_m)
+        turn = turn_curvature(ep.params, contact)
+        dt = dyn.dt_s
+        gravities: list[tuple[float, float, float]] = []
+        skier = ep.skier
+        out = None
+        for _ in range(cfg.sim.substeps):
+            skier, out = advance(skier, turn, ep.frame, ep.params, dt)
+            gravities.append(out.effective_gravity_s)
+        assert out is not None
+        # per-body radial acceleration beyond the frame's own (eq. 4), as a fictitious force along -y;
+        # applied to the base and the trunk: the legs and skis sit symmetrically about the mid-ski
+        # point, so their first-order contributions cancel
+        v2k = out.lateral_accel_mps2
+        link_acc = None
+        if v2k != 0.0:
+            link_acc = [-(out.body_radial_accel_mps2(skier.speed_mps, p[1]) - v2k) if i < 2 else 0.0
+                        for i, p in enumerate(dyn.link_positions_s())]
+        prev_x, prev_y = ep.skier.x_m, ep.skier.y_m
+        dyn.step(gravities, link_acc)
+        dyn.recenter()
+        state = dyn.state
+        ep.skier = skier
+        ep.tick += 1
+        ep.frame = ep.terrain.local_frame(skier.x_m, skier.y_m, skier.heading_rad)
+        ep.last_kappa = out.kappa_1pm
+        ep.last_skidding = out.skidding
+        ep.last_lateral_accel = out.lateral_accel_mps2
+        ep.last_heading_rate = out.heading_rate_radps
+        ep.last_effective_gravity = out.effective_gravity_s
+        self._update_events(prev_x, prev_y, state)
+        due = ep.tick % (cfg.sim.control_hz // cfg.camera.hz) == 0
+        return self._result(state, render_frame=due and ep.scene is not None)
+
+    # ---- events -------------------------------------------------------------------------
+    def _update_events(self, prev_x: float, prev_y: float, state: RobotState) -> None:
+        ep = self._episode
+        cfg = ep.config
+        sk = ep.skier
+        gates = ep.course.gates
+        while ep.next_gate < len(gates) and sk.x_m >= gates[ep.next_gate].x_m > prev_x - 1e-9:
+            g = gates[ep.next_gate]
+            f = (g.x_m - prev_x) / max(sk.x_m - prev_x, 1e-12)
+            y_cross = prev_y + f * (sk.y_m - prev_y)
+            if abs(y_cross - g.y_m) <= g.width_m / 2.0:
+                ep.gates_passed = (*ep.gates_passed, ep.next_gate)
+            else:
+                ep.gates_missed = (*ep.gates_missed, ep.next_gate)
+            ep.next_gate += 1
+        half_len = cfg.ski.length_m / 2.0
+        half_w = (cfg.robot.leg_spacing_m + cfg.ski.waist_width_m) / 2.0
+        flags = []
+        for i, o in enumerate(ep.course.obstacles):
+            c = footprint_clearance(sk.x_m, sk.y_m, sk.heading_rad, half_len, half_w, o.x_m, o.y_m, o.radius_m)
+            ep.min_clearance_m = min(ep.min_clearance_m, c)
+            hit = c < 0.0
+            if hit and not ep.in_collision[i]:
+                ep.collisions += 1
+            flags.append(hit)
+        ep.in_collision = tuple(flags)
+        dt = 1.0 / cfg.sim.control_hz
+        weight = ep.dynamics.total_mass_kg * G
+        if min(state.f_left_n, state.f_right_n) < UNLOADED_FRACTION * weight:
+            ep.unloaded_s += dt
+        else:
+            ep.unloaded_s = 0.0
+        ep.stopped_s = ep.stopped_s + dt if sk.speed_mps < STOPPED_SPEED_MPS else 0.0
+        values = (*state.base_position_s, sk.x_m, sk.y_m, sk.speed_mps, sk.heading_rad, state.f_left_n)
+        if not all(math.isfinite(v) for v in values) or abs(state.base_position_s[2]) > 100.0:
+            ep.status = EpisodeStatus.ERROR
+            ep.end_reason = "numerical blow-up"
+        elif state.other_contact:
+            ep.status, ep.end_reason = EpisodeStatus.FELL, "a link other than the skis touched the snow"
+        elif abs(state.edging_rad) > MAX_ROLL_RAD:
+            ep.status, ep.end_reason = EpisodeStatus.FELL, "base roll beyond 70 deg"
+        elif ep.unloaded_s > UNLOADED_TIME_S:
+            ep.status, ep.end_reason = EpisodeStatus.FELL, "a ski unloaded for more than 0.3 s"
+        elif abs(sk.y_m) > ep.course.slope.width_m / 2.0 - 0.5:
+            ep.status, ep.end_reason = EpisodeStatus.FELL, "left the slope"
+        elif sk.x_m >= ep.course.finish_x_m:
+            ep.status = EpisodeStatus.FINISHED
+        elif ep.tick / cfg.sim.control_hz >= cfg.sim.max_time_s:
+            ep.status, ep.end_reason = EpisodeStatus.TIMEOUT, "time limit"
+        elif ep.stopped_s > STOPPED_TIME_S:
+            ep.status, ep.end_reason = EpisodeStatus.TIMEOUT, "stopped on the slope"
+
+    # ---- outputs ------------------------------------------------------------------------
+    def skier_pose_w(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Origin and rotation of S in W."""
+        ep = self._episode
+        origin = np.array([ep.skier.x_m, ep.skier.y_m, ep.frame.height_m])
+        return origin, skier_rotation(ep.frame)
+
+    def link_frames_w(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Every link frame of the robot in W (base first)."""
+        origin, rot = self.skier_pose_w()
+        out = []
+        for pos, quat in self._episode.dynamics.link_frames_s():
+            out.append((origin + rot @ np.asarray(pos), rot @ quat_to_matrix(quat)))
+        return out
+
+    def camera_pose_w(self) -> CameraPose:
+        ep = self._episode
+        if ep.scene is None:
+            raise RuntimeError("no scene: reset(..., render=True)")
+        frames = self.link_frames_w()
+        trunk_pos, trunk_rot = frames[JOINT_TRUNK + 1]
+        return ep.scene.camera_pose(trunk_pos, trunk_rot)
+
+    def _render(self) -> CameraFrame:
+        ep = self._episode
+        assert ep.scene is not None
+        frames = self.link_frames_w()
+        st = ep.dynamics.state
+        ep.scene.pose_robot(frames, st.joint_positions)
+        pose = ep.scene.camera_pose(*frames[JOINT_TRUNK + 1])
+        image = ep.scene.render(pose)
+        origin, rot = self.skier_pose_w()
+        pos_s = rot.T @ (pose.position_w - origin)
+        rot_s = rot.T @ pose.rotation_w
+        frame = CameraFrame(t_s=ep.tick / ep.config.sim.control_hz, index=ep.frame_index, rgb=image.rgb,
+                            depth_m=image.depth_m, segmentation=image.segmentation, position_w=pose.position_w,
+                            rotation_w=pose.rotation_w, position_s=pos_s, rotation_s=rot_s)
+        ep.frame_index += 1
+        return frame
+
+    def _result(self, state: RobotState, render_frame: bool) -> StepResult:
+        ep = self._episode
+        cfg = ep.config
+        sens = cfg.sim.sensors
+        rng = ep.rng
+        t = ep.tick / cfg.sim.control_hz
+        sk = ep.skier
+        dt = 1.0 / cfg.sim.control_hz
+        # odometry: random-walk drift (position per metre travelled, heading per second) plus white noise
+        step_len = sk.speed_mps * dt
+        dx, dy, dpsi = ep.odo_drift
+        dx += float(rng.normal(0.0, sens.odometry_drift_fraction * math.sqrt(max(step_len, 0.0) + 1e-12)))
+        dy += float(rng.normal(0.0, sens.odometry_drift_fraction * math.sqrt(max(step_len, 0.0) + 1e-12)))
+        dpsi += float(rng.normal(0.0, math.radians(sens.heading_drift_deg_per_s) * math.sqrt(dt)))
+        ep.odo_drift = (dx, dy, dpsi)
+        odo = OdometryPose(
+            x_m=sk.x_m + dx + float(rng.normal(0.0, sens.odometry_position_noise_m)),
+            y_m=sk.y_m + dy + float(rng.normal(0.0, sens.odometry_position_noise_m)),
+            heading_rad=sk.heading_rad + dpsi + float(rng.normal(0.0, math.radians(sens.odometry_heading_noise_deg))))
+        rot_ws = skier_rotation(ep.frame)
+        rot_sb = quat_to_matrix(state.base_quaternion_s)
+        rot_wb = rot_ws @ rot_sb
+        # IMU: specific force = relative acceleration - effective gravity, in the base frame
+        vel = np.asarray(state.base_linear_velocity_s)
+        a_rel = (vel - np.asarray(ep.prev_base_velocity)) / dt
+        ep.prev_base_velocity = state.base_linear_velocity_s
+        f_s = a_rel - np.asarray(ep.last_effective_gravity)
+        f_b = rot_sb.T @ f_s + rng.normal(0.0, sens.imu_accel_noise_mps2, 3)
+        omega_s = np.asarray(state.base_angular_velocity_s) + np.array([0.0, 0.0, ep.last_heading_rate])
+        w_b = rot_sb.T @ omega_s + rng.normal(0.0, sens.imu_gyro_noise_radps, 3)
+        jn = sens.joint_position_noise
+        jp = state.joint_positions
+        jnoise = rng.normal(0.0, jn, 3) if jn > 0 else np.zeros(3)
+        frame = self._render() if render_frame else None
+        obs = Observation(
+            t_s=t, leg_left_m=jp[0] + float(jnoise[0]), leg_right_m=jp[1] + float(jnoise[1]),
+            trunk_rad=jp[2] + float(jnoise[2]), leg_left_rate_mps=state.joint_velocities[0],
+            leg_right_rate_mps=state.joint_velocities[1], trunk_rate_radps=state.joint_velocities[2],
+            imu_quaternion_xyzw=rotation_to_quaternion(rot_wb),
+            imu_accel_mps2=(float(f_b[0]), float(f_b[1]), float(f_b[2])),
+            imu_gyro_radps=(float(w_b[0]), float(w_b[1]), float(w_b[2])),
+            edging_rad=state.edging_rad, phi_rad=ep.frame.phi_rad,
+            speed_mps=max(0.0, sk.speed_mps + float(rng.normal(0.0, sens.speed_noise_mps))),
+            yaw_rate_radps=ep.last_heading_rate + float(rng.normal(0.0, sens.imu_gyro_noise_radps)),
+            odometry=odo, frame=frame)
+        com = ep.dynamics.com_s()
+        mid = state.mid_ski_s
+        kappa = ep.last_kappa
+        truth = Truth(
+            t_s=t, x_m=sk.x_m, y_m=sk.y_m, z_m=ep.frame.height_m, heading_rad=sk.heading_rad, speed_mps=sk.speed_mps,
+            distance_m=sk.distance_m, edging_rad=state.edging_rad, trunk_rad=jp[2], kappa_1pm=kappa,
+            radius_m=math.inf if kappa == 0.0 else 1.0 / abs(kappa), skidding=ep.last_skidding,
+            f_left_n=state.f_left_n, f_right_n=state.f_right_n, zmp_y_m=state.zmp_y_m,
+            contact_y_left_m=state.y_left_m, contact_y_right_m=state.y_right_m, com_y_m=com[1] - mid[1],
+            com_z_m=com[2], phi_rad=ep.frame.phi_rad, pitch_rad=ep.frame.pitch_rad,
+            lateral_accel_mps2=ep.last_lateral_accel, gates_passed=ep.gates_passed, gates_missed=ep.gates_missed,
+            next_gate=ep.next_gate, obstacle_collisions=ep.collisions, min_obstacle_clearance_m=ep.min_clearance_m,
+            fell=ep.status is EpisodeStatus.FELL, end_reason=ep.end_reason)
+        return StepResult(observation=obs, truth=truth, status=ep.status)
