@@ -562,9 +562,10 @@ class FuzzyConfig:
 
     Inputs (names fixed, the controller feeds them): ``index`` (stability index, eq. 14), ``index_rate``
     (its rate, 1/s), ``movement`` (|rate of the radial acceleration|, m/s^3), ``torso_saturation``
-    (how far the trunk already leans toward stability, fraction of its range). Outputs: ``trunk``
-    (authority of the torso: 0 trunk back to zero, 1 trunk to the balancing lean) and ``legs``
-    (edging reduction, fraction of ``edging_correction_max_deg``); both are clipped to [0, 1].
+    (the balancing trunk lean as a fraction of the allowed range: 1, the torso alone cannot centre the ZMP;
+    a locked torso counts as 1). Outputs: ``trunk`` (authority of the torso: 0 trunk back to zero, 1 trunk
+    to the balancing lean) and ``legs`` (edging reduction, fraction of ``edging_correction_max_deg``);
+    both are clipped to [0, 1].
     Paper rule: index below 0.5, slow torso motion toward stability; above 0.5, trunk returns to zero
     and the legs keep stability; torso saturated, the legs reduce edging.
     """
@@ -581,8 +582,8 @@ class FuzzyConfig:
                                                       _trap("rising", 0.0, 0.8, 4.0, 4.0))),
         FuzzyVariableConfig("movement", 0.0, 10.0, (_trap("steady", 0.0, 0.0, 0.5, 2.0),
                                                     _trap("transition", 0.5, 2.0, 10.0, 10.0))),
-        FuzzyVariableConfig("torso_saturation", 0.0, 1.0, (_trap("free", 0.0, 0.0, 0.6, 0.9),
-                                                           _trap("saturated", 0.6, 0.9, 1.0, 1.0))),
+        FuzzyVariableConfig("torso_saturation", 0.0, 1.0, (_trap("free", 0.0, 0.0, 0.8, 1.0),
+                                                           _trap("saturated", 0.8, 1.0, 1.0, 1.0))),
     ), doc="input variables (names fixed)")
     outputs: tuple[FuzzyVariableConfig, ...] = fld((
         FuzzyVariableConfig("trunk", -0.5, 1.5, (_tri("zero", -0.5, 0.0, 0.5), _tri("half", 0.0, 0.5, 1.0),
@@ -641,15 +642,19 @@ class ControllerConfig:
     max_edging_deg: float = fld(35.0, lo=1.0, hi=60.0, unit="deg")
     leg_speed_mps: float = fld(0.10, lo=0.001, hi=5.0, unit="m/s",
                                doc="leg reference speed limit (capped at robot.leg_speed_limit_mps)")
-    leg_accel_mps2: float = fld(1.0, lo=0.01, hi=100.0, unit="m/s^2", doc="leg reference acceleration limit")
+    leg_accel_mps2: float = fld(0.3, lo=0.01, hi=100.0, unit="m/s^2",
+                                doc="leg reference acceleration limit (1 m/s^2 moves the ZMP about 0.1 m)")
     trunk_speed_radps: float = fld(0.6, lo=0.01, hi=50.0, unit="rad/s",
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
-    trunk_accel_radps2: float = fld(4.0, lo=0.01, hi=1000.0, unit="rad/s^2",
+    trunk_accel_radps2: float = fld(2.0, lo=0.01, hi=1000.0, unit="rad/s^2",
                                     doc="trunk reference acceleration limit")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",
                                            doc="edging the legs remove at full fuzzy leg output")
+    edging_index_floor: float = fld(0.4, lo=-1.0, hi=0.99,
+                                    doc="standing-still stability index the edging target keeps at the "
+                                        "current speed (inner side); -1 disables the cap")
     rate_filter_tau_s: float = fld(0.05, lo=0.0, hi=5.0, unit="s",
                                    doc="low-pass of the stability-index rate and of the radial jerk")
     accel_filter_tau_s: float = fld(0.03, lo=0.0, hi=5.0, unit="s",

@@ -32,8 +32,14 @@ def course_map(course: Course, out: Path, *, tracks: Sequence[tuple[str, Sequenc
     """The course seen from above, x downhill to the right; y left is up on the page."""
     terrain = course.terrain(cell_m)
     span_y = course.slope.width_m
-    fig_w = 12.0
-    fig_h = max(3.0, min(8.0, fig_w * span_y / course.slope.length_m * 1.6))
+    ys = [g.y_m + g.width_m / 2 for g in course.gates] + [g.y_m - g.width_m / 2 for g in course.gates]
+    ys += [o.y_m for o in course.obstacles] + [0.0]
+    for _, rows in tracks:
+        ys += [r.y_m for r in rows]
+    half = min(max(6.0, max(abs(v) for v in ys) + 2.5), span_y / 2)
+    fig_w = 13.0
+    # y is drawn 2x exaggerated so that the line between the gates can be read
+    fig_h = min(9.0, 1.6 + fig_w * (2 * half) / course.slope.length_m * 2.0)
     fig, ax = plt.subplots(figsize=(fig_w, fig_h))
     X, Y = np.meshgrid(terrain.xs, terrain.ys, indexing="ij")
     cs = ax.contour(X, Y, terrain.heights, levels=15, colors="#9aa7b8", linewidths=0.6)
@@ -56,14 +62,10 @@ def course_map(course: Course, out: Path, *, tracks: Sequence[tuple[str, Sequenc
         pp = np.asarray(passage_points)
         ax.plot(pp[:, 0], pp[:, 1], "kx", ms=5, label="passage points")
     ax.set_xlim(0, course.slope.length_m)
-    ys = [g.y_m for g in course.gates] + [o.y_m for o in course.obstacles] + [0.0]
-    for _, rows in tracks:
-        ys += [r.y_m for r in rows]
-    half = max(8.0, max(abs(v) for v in ys) + 4.0)
-    ax.set_ylim(-min(half, span_y / 2), min(half, span_y / 2))
-    ax.set_aspect("equal")
+    ax.set_ylim(-half, half)
+    ax.set_aspect(2.0)
     ax.set_xlabel("x downhill [m]")
-    ax.set_ylabel("y left [m]")
+    ax.set_ylabel("y left [m] (x2)")
     ax.set_title(title or f"{course.name}: {len(course.gates)} gates, {len(course.obstacles)} obstacles")
     if tracks or passage_points:
         ax.legend(loc="upper right", fontsize=7)

@@ -307,17 +307,19 @@ class Simulator:
         t = ep.tick / cfg.sim.control_hz
         sk = ep.skier
         dt = 1.0 / cfg.sim.control_hz
+        # one draw per tick for every sensor (fixed order: the seed reproduces the episode)
+        z = rng.standard_normal(17)
         # odometry: random-walk drift (position per metre travelled, heading per second) plus white noise
-        step_len = sk.speed_mps * dt
+        walk = sens.odometry_drift_fraction * math.sqrt(max(sk.speed_mps * dt, 0.0))
         dx, dy, dpsi = ep.odo_drift
-        dx += float(rng.normal(0.0, sens.odometry_drift_fraction * math.sqrt(max(step_len, 0.0) + 1e-12)))
-        dy += float(rng.normal(0.0, sens.odometry_drift_fraction * math.sqrt(max(step_len, 0.0) + 1e-12)))
-        dpsi += float(rng.normal(0.0, math.radians(sens.heading_drift_deg_per_s) * math.sqrt(dt)))
+        dx += walk * float(z[0])
+        dy += walk * float(z[1])
+        dpsi += math.radians(sens.heading_drift_deg_per_s) * math.sqrt(dt) * float(z[2])
         ep.odo_drift = (dx, dy, dpsi)
         odo = OdometryPose(
-            x_m=sk.x_m + dx + float(rng.normal(0.0, sens.odometry_position_noise_m)),
-            y_m=sk.y_m + dy + float(rng.normal(0.0, sens.odometry_position_noise_m)),
-            heading_rad=sk.heading_rad + dpsi + float(rng.normal(0.0, math.radians(sens.odometry_heading_noise_deg))))
+            x_m=sk.x_m + dx + sens.odometry_position_noise_m * float(z[3]),
+            y_m=sk.y_m + dy + sens.odometry_position_noise_m * float(z[4]),
+            heading_rad=sk.heading_rad + dpsi + math.radians(sens.odometry_heading_noise_deg) * float(z[5]))
         rot_ws = skier_rotation(ep.frame)
         rot_sb = quat_to_matrix(state.base_quaternion_s)
         rot_wb = rot_ws @ rot_sb
@@ -326,12 +328,11 @@ class Simulator:
         a_rel = (vel - np.asarray(ep.prev_base_velocity)) / dt
         ep.prev_base_velocity = state.base_linear_velocity_s
         f_s = a_rel - np.asarray(ep.last_effective_gravity)
-        f_b = rot_sb.T @ f_s + rng.normal(0.0, sens.imu_accel_noise_mps2, 3)
+        f_b = rot_sb.T @ f_s + sens.imu_accel_noise_mps2 * z[6:9]
         omega_s = np.asarray(state.base_angular_velocity_s) + np.array([0.0, 0.0, ep.last_heading_rate])
-        w_b = rot_sb.T @ omega_s + rng.normal(0.0, sens.imu_gyro_noise_radps, 3)
-        jn = sens.joint_position_noise
+        w_b = rot_sb.T @ omega_s + sens.imu_gyro_noise_radps * z[9:12]
+        jnoise = sens.joint_position_noise * z[12:15]
         jp = state.joint_positions
-        jnoise = rng.normal(0.0, jn, 3) if jn > 0 else np.zeros(3)
         frame = self._render() if render_frame else None
         obs = Observation(
             t_s=t, leg_left_m=jp[0] + float(jnoise[0]), leg_right_m=jp[1] + float(jnoise[1]),
@@ -341,8 +342,8 @@ class Simulator:
             imu_accel_mps2=(float(f_b[0]), float(f_b[1]), float(f_b[2])),
             imu_gyro_radps=(float(w_b[0]), float(w_b[1]), float(w_b[2])),
             edging_rad=state.edging_rad, phi_rad=ep.frame.phi_rad,
-            speed_mps=max(0.0, sk.speed_mps + float(rng.normal(0.0, sens.speed_noise_mps))),
-            yaw_rate_radps=ep.last_heading_rate + float(rng.normal(0.0, sens.imu_gyro_noise_radps)),
+            speed_mps=max(0.0, sk.speed_mps + sens.speed_noise_mps * float(z[15])),
+            yaw_rate_radps=ep.last_heading_rate + sens.imu_gyro_noise_radps * float(z[16]),
             odometry=odo, frame=frame)
         com = ep.dynamics.com_s()
         mid = state.mid_ski_s
