@@ -108,6 +108,33 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_frames_record(args: argparse.Namespace) -> int:
+    from autoski.frames import record_frames
+    from autoski.openloop import ConstantEdging
+    from autoski.rundir import prepare_out_dir
+    from perception.augment import parse_kinds
+    from sim.course import Course
+
+    config = _config_arg(args)
+    course = _course_arg(args)
+    assert isinstance(course, Course)
+    if args.every < 1:
+        raise ConfigError("--every", "--every", f"{args.every} is outside the allowed range [1, inf)")
+    try:
+        kinds = parse_kinds(args.augment) if args.augment else ()
+    except ValueError as exc:
+        raise ConfigError("--augment", "--augment", str(exc)) from None
+    if args.distractors is not None:
+        config = replace_path(config, "sim.distractors", args.distractors, "--distractors")
+    out = Path(args.out)
+    prepare_out_dir(out, args.force)
+    summary = record_frames(course, config, config.run.seed, out, ConstantEdging(0.0), every=args.every,
+                            augment_kinds=kinds, coco=args.coco, progress=sys.stderr.isatty())
+    print(f"{summary['frames_written']} frames ({summary['gate_labels']} gate labels) of {course.name} "
+          f"written to {out}; run {summary['status']}")
+    return 0
+
+
 def cmd_course_generate(args: argparse.Namespace) -> int:
     from sim.course import GeneratorSpec, generate_course, save_course
 
@@ -171,6 +198,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--edging-deg", type=float, default=0.0, metavar="X",
                      help="open loop: edging angle held, positive turns left (default 0: straight)")
     run.set_defaults(func=cmd_run)
+
+    frames = sub.add_parser("frames", help="saved-frame datasets")
+    fsub = frames.add_subparsers(dest="frames_command", required=True, parser_class=_Parser)
+    rec = fsub.add_parser("record", help="render frames along a run with ground-truth labels")
+    rsrc = rec.add_argument_group("course")
+    rsrc.add_argument("--course", metavar="FILE")
+    rsrc.add_argument("--seed", type=int, metavar="N")
+    rec.add_argument("--config", metavar="FILE")
+    rec.add_argument("--out", required=True, metavar="DIR")
+    rec.add_argument("--every", type=int, default=1, metavar="K", help="keep every K-th camera frame")
+    rec.add_argument("--augment", metavar="LIST", help="comma list of noise, exposure, blur")
+    rec.add_argument("--distractors", type=int, metavar="N", help="red/blue skier-like distractors in the scene")
+    rec.add_argument("--coco", action="store_true", help="also write coco.json")
+    rec.add_argument("--force", action="store_true")
+    rec.set_defaults(func=cmd_frames_record)
 
     course = sub.add_parser("course", help="generate or draw courses")
     csub = course.add_subparsers(dest="course_command", required=True, parser_class=_Parser)

@@ -425,7 +425,7 @@ class DetectorConfig:
 
     input_order: Literal["rgb", "bgr"] = fld("rgb", doc="channel order of the frames given to the detector")
     saturation_min: float = fld(0.45, lo=0.05, hi=1.0, doc="HSV saturation (0..1) of gate colour pixels")
-    value_min: float = fld(0.15, lo=0.0, hi=1.0, doc="HSV value (0..1) of gate colour pixels")
+    value_min: float = fld(0.25, lo=0.0, hi=1.0, doc="HSV value (0..1) of gate colour pixels")
     red_hue_max_deg: float = fld(18.0, lo=1.0, hi=60.0, unit="deg", doc="red: hue <= this or >= 360 - this")
     blue_hue_min_deg: float = fld(200.0, lo=150.0, hi=260.0, unit="deg")
     blue_hue_max_deg: float = fld(260.0, lo=200.0, hi=300.0, unit="deg")
@@ -443,7 +443,7 @@ class DetectorConfig:
     tree_hue_min_deg: float = fld(70.0, lo=30.0, hi=180.0, unit="deg")
     tree_hue_max_deg: float = fld(170.0, lo=60.0, hi=200.0, unit="deg")
     tree_saturation_min: float = fld(0.35, lo=0.05, hi=1.0)
-    min_obstacle_area_px: int = fld(12, lo=1, hi=10000, unit="px")
+    min_obstacle_area_px: int = fld(24, lo=1, hi=10000, unit="px")
     obstacle_height_m: float = fld(0.5, lo=0.05, hi=5.0, unit="m", doc="rock height assumed for plausibility")
     pixel_sigma_px: float = fld(0.35, lo=0.01, hi=5.0, unit="px", doc="edge/centroid localisation noise")
     height_sigma_m: float = fld(0.06, lo=0.0, hi=1.0, unit="m",
@@ -644,10 +644,12 @@ class ControllerConfig:
                                doc="leg reference speed limit (capped at robot.leg_speed_limit_mps)")
     leg_accel_mps2: float = fld(0.3, lo=0.01, hi=100.0, unit="m/s^2",
                                 doc="leg reference acceleration limit (1 m/s^2 moves the ZMP about 0.1 m)")
+    leg_jerk_mps3: float = fld(3.0, lo=0.01, hi=1.0e4, unit="m/s^3", doc="leg reference jerk limit")
     trunk_speed_radps: float = fld(0.6, lo=0.01, hi=50.0, unit="rad/s",
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
     trunk_accel_radps2: float = fld(2.0, lo=0.01, hi=1000.0, unit="rad/s^2",
                                     doc="trunk reference acceleration limit")
+    trunk_jerk_radps3: float = fld(20.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",

@@ -76,8 +76,13 @@ def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
 
 
 def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, render: bool,
-                progress: bool = False, on_tick: FrameHook | None = None) -> EpisodeResult:
-    """Ski ``course`` with ``driver``; ``render`` turns the camera on (vision needs it)."""
+                progress: bool = False, on_tick: FrameHook | None = None,
+                on_reset: Callable[[Simulator], None] | None = None) -> EpisodeResult:
+    """Ski ``course`` with ``driver``; ``render`` turns the camera on (vision needs it).
+
+    ``on_tick`` sees every step result with the driver's info (video, telemetry, frame recording);
+    ``on_reset`` gets the simulator once it is reset (for hooks that read the scene).
+    """
     sim = Simulator()
     rows: list[TraceRow] = []
     wall0 = time.perf_counter()
@@ -89,6 +94,8 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
     try:
         result = sim.reset(course, config, seed, render=render)
         last = result
+        if on_reset is not None:
+            on_reset(sim)
         driver.reset(course, config, seed, result)
         status = result.status
         done_m = 0

@@ -1,0 +1,91 @@
+"""Saved-frame datasets from simulated runs: ``autoski frames record`` (DESIGN.md section 6).
+
+Runs an episode with a driver (by default the open-loop straight run; any ``Driver`` works),
+renders the trunk camera at its rate and keeps every K-th frame: the RGB image (optionally
+degraded: noise, exposure, blur), its ground-truth label from the segmentation mask
+(``sim.labels``), and a manifest with the camera intrinsics, the course and the seed. ``--coco``
+adds a COCO detection file (gate panels and obstacles as boxes) for users who train learned
+detectors.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autoski.config import Config, to_mapping
+from autoski.runner import Driver, DriverInfo, run_episode
+from perception.augment import augment
+from perception.dataset import DatasetWriter, frame_name
+from sim.course import Course
+from sim.labels import frame_label
+from sim.messages import StepResult
+
+COCO_CATEGORIES: list[dict[str, Any]] = [
+    {"id": 1, "name": "red_panel"}, {"id": 2, "name": "blue_panel"}, {"id": 3, "name": "rock"},
+    {"id": 4, "name": "tree"},
+]
+
+
+def _coco_annotations(label: dict[str, Any], image_id: int, next_id: int) -> list[dict[str, Any]]:
+    cat = {str(c["name"]): int(c["id"]) for c in COCO_CATEGORIES}
+    out: list[dict[str, Any]] = []
+    for g in label["gates"]:
+        for box in g["panels_px"]:
+            u0, v0, u1, v1 = box
+            out.append({"category_id": cat[f"{g['color']}_panel"], "bbox": [u0, v0, u1 - u0 + 1, v1 - v0 + 1]})
+    for o in label["obstacles"]:
+        u0, v0, u1, v1 = o["box_px"]
+        out.append({"category_id": cat[o["kind"]], "bbox": [u0, v0, u1 - u0 + 1, v1 - v0 + 1]})
+    for k, a in enumerate(out):
+        a.update({"id": next_id + k, "image_id": image_id, "area": a["bbox"][2] * a["bbox"][3], "iscrowd": 0})
+    return out
+
+
+def record_frames(course: Course, config: Config, seed: int, out: Path, driver: Driver, *, every: int,
+                  augment_kinds: tuple[str, ...], coco: bool, progress: bool) -> dict[str, Any]:
+    """Record a dataset into ``out``; returns a summary (frames, gates labelled, episode status)."""
+    cam = config.camera
+    manifest = {
+        "camera": {"width_px": cam.width_px, "height_px": cam.height_px, "fx_px": cam.fx_px, "fy_px": cam.fy_px,
+                   "cx_px": cam.cx_px, "cy_px": cam.cy_px, "hfov_deg": cam.hfov_deg,
+                   "pitch_down_deg": cam.pitch_down_deg},
+        "course": to_mapping(course), "seed": seed, "every": every, "augment": list(augment_kinds),
+        "config": to_mapping(config),
+    }
+    writer = DatasetWriter(out, manifest)
+    rng = np.random.default_rng([seed, 7])
+    seen = {"frames": 0, "gate_labels": 0}
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    sim_ref: dict[str, Any] = {}
+
+    def on_tick(result: StepResult, _info: DriverInfo) -> None:
+        frame = result.observation.frame
+        if frame is None:
+            return
+        seen["frames"] += 1
+        if frame.index % every:
+            return
+        scene = sim_ref["sim"].scene
+        t = result.truth
+        label = frame_label(scene, course, frame, (t.x_m, t.y_m, t.heading_rad))
+        rgb = augment(frame.rgb, augment_kinds, rng) if augment_kinds else frame.rgb
+        index = writer.add(rgb, label)
+        seen["gate_labels"] += len(label["gates"])
+        if coco:
+            images.append({"id": index, "file_name": f"frames/{frame_name(index)}.png", "width": cam.width_px,
+                           "height": cam.height_px})
+            annotations.extend(_coco_annotations(label, index, len(annotations) + 1))
+
+    result = run_episode(course, config, seed, driver, render=True, progress=progress, on_tick=on_tick,
+                         on_reset=lambda sim: sim_ref.__setitem__("sim", sim))
+    writer.close()
+    if coco:
+        (out / "coco.json").write_text(json.dumps({"images": images, "annotations": annotations,
+                                                   "categories": COCO_CATEGORIES}), encoding="utf-8")
+    return {"frames_written": writer.count, "frames_rendered": seen["frames"], "gate_labels": seen["gate_labels"],
+            "status": result.status.value}
