@@ -45,7 +45,8 @@ def test_recorded_dataset_reads_back_and_labels_match_pixels(dataset_dir: Path) 
         hsv = cv2.cvtColor(fr.image, cv2.COLOR_RGB2HSV)
         boxes = [(g.gate_id, b) for g in fr.label.gates for b in g.panels_px]
 
-        def overlaps(gid: int, b: tuple[float, float, float, float]) -> bool:
+        def overlaps(gid: int, b: tuple[float, float, float, float],
+                     boxes: list[tuple[int, tuple[float, float, float, float]]] = boxes) -> bool:
             return any(o != gid and not (c[0] > b[2] or c[2] < b[0] or c[1] > b[3] or c[3] < b[1]) for o, c in boxes)
 
         for g in fr.label.gates:
@@ -97,7 +98,7 @@ def test_reader_reports_and_skips_bad_frames(dataset_dir: Path, tmp_path: Path) 
 
 
 def test_not_a_dataset(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="manifest.json"):
+    with pytest.raises(ConfigError, match=r"manifest\.json"):
         Dataset(tmp_path)
     (tmp_path / "manifest.json").write_text('{"format": "something-else"}')
     with pytest.raises(ConfigError, match="format"):
