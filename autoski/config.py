@@ -278,7 +278,7 @@ class RobotConfig:
       ski.length x ski.waist_width x ski.thickness, mass ski_mass, COM ski.thickness/2 above the sole.
       The parallelogram keeps the ski parallel to the base, so edging = base roll on the snow:
       theta = atan((l_right - l_left) / leg_spacing).
-    - trunk: revolute joint ``trunk`` at B + (0, 0, base_height/2), axis +x_B (positive leans left);
+    - trunk: revolute joint ``trunk`` at B + (0, 0, base_height/2), axis -x_B (positive leans left);
       box trunk_depth x trunk_width x trunk_length, mass trunk_mass, COM at (0, 0, trunk_length/2);
       the camera sits at (trunk_depth/2 + 0.02, 0, trunk_length + camera.mount_above_trunk_m) of the
       trunk frame (front edge of the top, the trunk out of its view), pitched down camera.pitch_down_deg.
@@ -498,8 +498,95 @@ class PerceptionConfig:
 
 
 @dataclass(frozen=True)
+class CurvatureSmoothingConfig:
+    """Limits ruckig enforces on the curvature command (planning/smoothing.py), one DoF, every control cycle.
+
+    Scale: the legs move at <= 0.1 m/s against each other over 0.30 m, about 0.67 rad/s of edging; below
+    5 deg of edging that is about 0.9 1/(m s) of curvature, above it much less (Howe's radius only falls
+    from 8.7 to 6.5 m between 5 and 35 deg).
+    """
+
+    max_rate_1pmps: float = fld(0.5, lo=0.001, hi=10.0, lo_open=True, unit="1/(m s)",
+                                doc="largest rate of the curvature command")
+    max_accel_1pmps2: float = fld(5.0, lo=0.001, hi=100.0, lo_open=True, unit="1/(m s^2)",
+                                  doc="largest acceleration of the curvature command")
+    max_jerk_1pmps3: float = fld(50.0, lo=0.001, hi=10000.0, lo_open=True, unit="1/(m s^3)",
+                                 doc="largest jerk of the curvature command")
+    speed_margin_mps: float = fld(0.3, lo=0.0, hi=5.0, unit="m/s",
+                                  doc="the target is clipped to the lateral-acceleration bound at speed + this "
+                                      "(room for the speed to grow while ruckig brakes the curvature)")
+    bound_shrink: float = fld(0.02, lo=0.0, hi=0.5,
+                              doc="the target is clipped this fraction inside the curvature bound")
+
+
+@dataclass(frozen=True)
+class PathTrackingConfig:
+    """The curvature law that follows the planned line (planning/tracking.py)."""
+
+    curvature_lag_s: float = fld(0.3, lo=0.0, hi=2.0, unit="s",
+                                 doc="first-order lag of the achieved curvature behind the command (planner's model)")
+    preview_time_s: float = fld(0.4, lo=0.0, hi=2.0, unit="s",
+                                doc="the pose is predicted this far ahead with the lag model; the line starts there")
+    feedback_time_s: float = fld(1.2, lo=0.05, hi=10.0, unit="s",
+                                 doc="length of the error feedback, as time at the current speed")
+    feedback_min_distance_m: float = fld(3.0, lo=0.1, hi=50.0, unit="m",
+                                         doc="shortest length of the error feedback")
+    feedback_damping: float = fld(0.9, lo=0.1, hi=3.0, doc="damping ratio of the lateral-error loop")
+    heading_hold_time_s: float = fld(1.5, lo=0.05, hi=20.0, unit="s",
+                                     doc="no gate ahead: time constant of the return to the course heading")
+    course_heading_deg: float = fld(0.0, lo=-80.0, hi=80.0, unit="deg",
+                                    doc="heading held when no gate is ahead (W x is the fall line)")
+
+
+@dataclass(frozen=True)
 class PlannerConfig:
+    """Gates and obstacles to a ruckig-smoothed curvature command (planning/, DESIGN.md section 5)."""
+
     max_lateral_accel_mps2: float = fld(2.5, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
+    passage_margin_m: float = fld(0.7, lo=0.0, hi=5.0, unit="m",
+                                  doc="passage point: this far inside the turning pole (the line is drawn to it)")
+    window_margin_m: float = fld(0.3, lo=0.0, hi=5.0, unit="m",
+                                 doc="the planned line crosses a gate at least this far inside either pole")
+    min_window_margin_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m",
+                                     doc="a gate out of reach: its window is first widened to this margin")
+    unreachable_factor: float = fld(2.5, lo=1.0, hi=100.0,
+                                    doc="a gate is out of reach when the line to it needs this many times the "
+                                        "curvature bound (then its window widens, then the gate is given up)")
+    passage_weight_1pm3: float = fld(2.0, lo=0.0, hi=1.0e6, unit="1/m^3",
+                                     doc="cost of the crossing's distance^2 from the passage point, against "
+                                         "int kappa^2 dx")
+    lookahead_gates: int = fld(2, lo=1, hi=5, doc="upcoming gates the line is planned through")
+    horizon_extension_m: float = fld(6.0, lo=0.0, hi=50.0, unit="m", doc="line planned past the last gate")
+    max_horizon_m: float = fld(45.0, lo=5.0, hi=200.0, unit="m", doc="longest planned line")
+    grid_step_m: float = fld(0.5, lo=0.1, hi=2.0, unit="m", doc="spacing of the line's nodes along W x")
+    curvature_rate_weight_m2: float = fld(4.0, lo=0.0, hi=1000.0, unit="m^2",
+                                          doc="weight of the integral of (dkappa/dx)^2 against that of kappa^2")
+    max_slope_deg: float = fld(60.0, lo=10.0, hi=85.0, unit="deg",
+                               doc="start heading relative to W x is clamped to this for the line")
+    obstacle_margin_m: float = fld(0.3, lo=0.0, hi=5.0, unit="m",
+                                   doc="keep-out disc = obstacle radius + robot half-width + this")
+    max_obstacles: int = fld(3, lo=0, hi=6, doc="nearest obstacles whose side is chosen (2^n lines compared)")
+    side_hysteresis: float = fld(0.3, lo=0.0, hi=10.0,
+                                 doc="relative cost added to a line that passes an obstacle on the other side "
+                                     "than the last plan")
+    line_bound_fraction: float = fld(0.8, lo=0.1, hi=1.0,
+                                     doc="the line is drawn within this fraction of the curvature bound (the rest "
+                                         "is authority left for tracking)")
+    curvature_excess_weight: float = fld(1.0e4, lo=0.0, hi=1.0e6,
+                                         doc="cost of the line's curvature beyond the bound at the current speed")
+    replan_period_s: float = fld(0.1, lo=0.0, hi=5.0, unit="s",
+                                 doc="the line is replanned this often (and whenever the gates or obstacles change)")
+    speed_rate_filter_s: float = fld(1.0, lo=0.0, hi=60.0, unit="s",
+                                     doc="low-pass of the speed's rate (the line expects the curvature bound of "
+                                         "the speed it will have)")
+    gate_memory_s: float = fld(4.0, lo=0.0, hi=60.0, unit="s",
+                               doc="a gate ahead that left the track list is kept this long")
+    duplicate_gate_m: float = fld(2.0, lo=0.0, hi=10.0, unit="m",
+                                  doc="gates closer than this along W x are one gate (the better track is kept)")
+    finish_timeout_s: float = fld(3.0, lo=0.0, hi=60.0, unit="s",
+                                  doc="all gates behind and none new for this long: finished")
+    smoothing: CurvatureSmoothingConfig = section(CurvatureSmoothingConfig)
+    tracking: PathTrackingConfig = section(PathTrackingConfig)
 
 
 @dataclass(frozen=True)
@@ -642,14 +729,14 @@ class ControllerConfig:
     max_edging_deg: float = fld(35.0, lo=1.0, hi=60.0, unit="deg")
     leg_speed_mps: float = fld(0.10, lo=0.001, hi=5.0, unit="m/s",
                                doc="leg reference speed limit (capped at robot.leg_speed_limit_mps)")
-    leg_accel_mps2: float = fld(0.3, lo=0.01, hi=100.0, unit="m/s^2",
+    leg_accel_mps2: float = fld(0.15, lo=0.01, hi=100.0, unit="m/s^2",
                                 doc="leg reference acceleration limit (1 m/s^2 moves the ZMP about 0.1 m)")
-    leg_jerk_mps3: float = fld(3.0, lo=0.01, hi=1.0e4, unit="m/s^3", doc="leg reference jerk limit")
+    leg_jerk_mps3: float = fld(1.0, lo=0.01, hi=1.0e4, unit="m/s^3", doc="leg reference jerk limit")
     trunk_speed_radps: float = fld(0.6, lo=0.01, hi=50.0, unit="rad/s",
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
-    trunk_accel_radps2: float = fld(2.0, lo=0.01, hi=1000.0, unit="rad/s^2",
-                                    doc="trunk reference acceleration limit")
-    trunk_jerk_radps3: float = fld(20.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
+    trunk_accel_radps2: float = fld(0.5, lo=0.01, hi=1000.0, unit="rad/s^2",
+                                    doc="trunk reference acceleration limit (its reaction moves the ZMP)")
+    trunk_jerk_radps3: float = fld(5.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",

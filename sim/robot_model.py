@@ -90,7 +90,7 @@ def robot_urdf(robot: RobotConfig, ski: SkiConfig) -> str:
     tj = geo.trunk_joint
     parts.append(
         f'<joint name="trunk" type="revolute"><parent link="base"/><child link="trunk"/>'
-        f'<origin xyz="{tj[0]} {tj[1]} {tj[2]}"/><axis xyz="1 0 0"/>'
+        f'<origin xyz="{tj[0]} {tj[1]} {tj[2]}"/><axis xyz="-1 0 0"/>'
         f'<limit lower="{-trunk_lim:.6f}" upper="{trunk_lim:.6f}" effort="{robot.trunk_torque_limit_nm}" '
         f'velocity="{robot.trunk_speed_limit_radps}"/></joint>')
     for side, attach in (("left", geo.leg_attach_left), ("right", geo.leg_attach_right)):
