@@ -83,10 +83,23 @@ def _print_summary(metrics: dict[str, object], out: Path) -> None:
 # ---- commands ---------------------------------------------------------------------------
 
 
+def _kappa_sine(text: str) -> tuple[float, float]:
+    try:
+        amp_s, period_s = text.split(":")
+        amp, period = float(amp_s), float(period_s)
+    except ValueError:
+        raise ConfigError("--kappa-sine", "--kappa-sine", f"{text!r}: expected AMP_1PM:PERIOD_S, e.g. 0.1:6") from None
+    if not (0.0 <= amp <= 0.2 and 0.5 <= period <= 120.0):
+        raise ConfigError("--kappa-sine", "--kappa-sine",
+                          f"{text!r}: amplitude must lie in [0, 0.2] 1/m and period in [0.5, 120] s")
+    return amp, period
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    from autoski.autonomy import SineCurvature
     from autoski.openloop import ConstantEdging
     from autoski.rundir import prepare_out_dir, write_run
-    from autoski.runner import run_episode
+    from autoski.runner import Driver, run_episode
     from sim.course import Course
 
     config = _config_arg(args)
@@ -94,16 +107,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     assert isinstance(course, Course)
     if not args.open_loop:
         _fail("closed-loop autonomy is not part of this version yet; use --open-loop")
-    edging = args.edging_deg
-    max_edging = math.degrees(config.robot.max_edging_rad)
-    if not -max_edging <= edging <= max_edging:
-        raise ConfigError("--edging-deg", "--edging-deg",
-                          f"{edging:g} is outside the allowed range [{-max_edging:.1f}, {max_edging:.1f}] deg")
+    driver: Driver
+    if args.kappa_sine is not None:
+        amp, period = _kappa_sine(args.kappa_sine)
+        driver = SineCurvature(amp, period)
+        label = f"open loop, kappa {amp:g} sin(2 pi t / {period:g} s), torso {config.controller.torso}"
+    else:
+        edging = args.edging_deg
+        max_edging = math.degrees(config.robot.max_edging_rad)
+        if not -max_edging <= edging <= max_edging:
+            raise ConfigError("--edging-deg", "--edging-deg",
+                              f"{edging:g} is outside the allowed range [{-max_edging:.1f}, {max_edging:.1f}] deg")
+        driver = ConstantEdging(math.radians(edging))
+        label = f"open loop, edging {edging:g} deg"
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
-    driver = ConstantEdging(math.radians(edging))
     result = run_episode(course, config, config.run.seed, driver, render=False, progress=sys.stderr.isatty())
-    write_run(out, course, config, result, label=f"open loop, edging {edging:g} deg")
+    write_run(out, course, config, result, label=label)
     _print_summary(result.metrics, out)
     return 0
 
@@ -197,6 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--open-loop", action="store_true", help="no autonomy: hold a constant edging")
     run.add_argument("--edging-deg", type=float, default=0.0, metavar="X",
                      help="open loop: edging angle held, positive turns left (default 0: straight)")
+    run.add_argument("--kappa-sine", metavar="AMP_1PM:PERIOD_S",
+                     help="open loop through the stability controller: curvature AMP sin(2 pi t / PERIOD)")
+    run.add_argument("--torso", choices=["locked", "controlled"], help="controller.torso")
+    run.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode")
     run.set_defaults(func=cmd_run)
 
     frames = sub.add_parser("frames", help="saved-frame datasets")

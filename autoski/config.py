@@ -458,10 +458,10 @@ class TrackerConfig:
     gate_probability: float = fld(0.999, lo=0.5, hi=0.999999, doc="chi-square gate of the Mahalanobis test")
     confirm_hits: int = fld(3, lo=1, hi=50, doc="M of M-of-N confirmation")
     confirm_window: int = fld(5, lo=1, hi=50, doc="N of M-of-N confirmation")
-    delete_misses: int = fld(6, lo=1, hi=100, doc="consecutive misses in view that delete a confirmed track")
-    visible_margin_px: float = fld(8.0, lo=0.0, hi=200.0, unit="px", doc="in view: panel this far inside")
+    delete_misses: int = fld(10, lo=1, hi=100, doc="consecutive misses in view that delete a confirmed track")
+    visible_margin_px: float = fld(12.0, lo=0.0, hi=200.0, unit="px", doc="in view: panel this far inside")
     visible_min_range_m: float = fld(3.0, lo=0.0, hi=50.0, unit="m", doc="closer gates are not expected seen")
-    visible_max_range_m: float = fld(20.0, lo=1.0, hi=200.0, unit="m", doc="farther gates are not expected seen")
+    visible_max_range_m: float = fld(18.0, lo=1.0, hi=200.0, unit="m", doc="farther gates are not expected seen")
     max_init_range_m: float = fld(25.0, lo=1.0, hi=200.0, unit="m", doc="farthest detection that starts a track")
     forget_behind_m: float = fld(6.0, lo=0.0, hi=100.0, unit="m", doc="tracks this far behind are dropped")
     drift_sigma_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m/sqrt(s)",
@@ -471,6 +471,8 @@ class TrackerConfig:
     width_sigma_m: float = fld(0.6, lo=0.01, hi=10.0, unit="m", doc="prior sigma of a gate width seen alone")
     color_mismatch_cost: float = fld(9.0, lo=0.0, hi=1000.0, doc="added to the assignment cost (chi^2 units)")
     obstacle_merge_m: float = fld(1.5, lo=0.1, hi=10.0, unit="m", doc="obstacle detections this close merge")
+    min_separation_m: float = fld(3.0, lo=0.0, hi=50.0, unit="m",
+                                  doc="gate centres closer than this are one gate (no new track; duplicates merge)")
 
 
 @dataclass(frozen=True)
@@ -549,9 +551,9 @@ class PlannerConfig:
                                  doc="the planned line crosses a gate at least this far inside either pole")
     min_window_margin_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m",
                                      doc="a gate out of reach: its window is first widened to this margin")
-    unreachable_factor: float = fld(2.5, lo=1.0, hi=100.0,
-                                    doc="a gate is out of reach when the line to it needs this many times the "
-                                        "curvature bound (then its window widens, then the gate is given up)")
+    reach_bound_fraction: float = fld(1.0, lo=0.1, hi=2.0,
+                                      doc="reach envelope: bounds the skier cannot meet with this fraction of the "
+                                          "curvature bound are relaxed (a gate out of reach is given up)")
     passage_weight_1pm3: float = fld(2.0, lo=0.0, hi=1.0e6, unit="1/m^3",
                                      doc="cost of the crossing's distance^2 from the passage point, against "
                                          "int kappa^2 dx")

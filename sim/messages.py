@@ -70,6 +70,7 @@ class Observation:
     imu_gyro_radps: tuple[float, float, float]  # angular rate in the base frame
     edging_rad: float  # base roll on the snow plane, from the IMU and the snow normal
     phi_rad: float  # local lateral inclination of the snow (positive: left side higher)
+    pitch_rad: float  # inclination of the snow along the skis (positive: downhill)
     speed_mps: float  # speed estimate
     yaw_rate_radps: float  # heading rate about the snow normal (gyro)
     odometry: OdometryPose

@@ -341,7 +341,7 @@ class Simulator:
             imu_quaternion_xyzw=rotation_to_quaternion(rot_wb),
             imu_accel_mps2=(float(f_b[0]), float(f_b[1]), float(f_b[2])),
             imu_gyro_radps=(float(w_b[0]), float(w_b[1]), float(w_b[2])),
-            edging_rad=state.edging_rad, phi_rad=ep.frame.phi_rad,
+            edging_rad=state.edging_rad, phi_rad=ep.frame.phi_rad, pitch_rad=ep.frame.pitch_rad,
             speed_mps=max(0.0, sk.speed_mps + sens.speed_noise_mps * float(z[15])),
             yaw_rate_radps=ep.last_heading_rate + sens.imu_gyro_noise_radps * float(z[16]),
             odometry=odo, frame=frame)

@@ -1,0 +1,63 @@
+"""Drivers built on the stability controller: the bridge from the simulator's observation to the
+controller's input, a sinusoidal-curvature open loop (issue "Stability control", item 6), and the
+full autonomy stack (perception, planning, control) of the closed loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from autoski.config import Config
+from autoski.runner import DriverInfo
+from control.controller import StabilityController
+from control.messages import ControllerInput, ControllerOutput
+from sim.course import Course
+from sim.messages import JointCommand, Observation, StepResult
+
+MIN_SPEED_FOR_CURVATURE_MPS = 0.5
+
+
+def controller_input(obs: Observation, kappa_cmd_1pm: float) -> ControllerInput:
+    """What the controller reads, from what the robot observes (the measured curvature is the gyro's
+    yaw rate over the speed estimate)."""
+    return ControllerInput(
+        t_s=obs.t_s, kappa_cmd_1pm=kappa_cmd_1pm, speed_mps=obs.speed_mps,
+        kappa_meas_1pm=obs.yaw_rate_radps / max(obs.speed_mps, MIN_SPEED_FOR_CURVATURE_MPS),
+        leg_left_m=obs.leg_left_m, leg_right_m=obs.leg_right_m, trunk_rad=obs.trunk_rad,
+        leg_left_rate_mps=obs.leg_left_rate_mps, leg_right_rate_mps=obs.leg_right_rate_mps,
+        trunk_rate_radps=obs.trunk_rate_radps, edging_rad=obs.edging_rad, phi_rad=obs.phi_rad,
+        slope_rad=obs.pitch_rad)
+
+
+def joint_command(out: ControllerOutput) -> JointCommand:
+    return JointCommand(leg_left_m=out.leg_left_m, leg_right_m=out.leg_right_m, trunk_rad=out.trunk_rad)
+
+
+def control_info(out: ControllerOutput, kappa_cmd_1pm: float, planner_status: str = "",
+                 tracks_confirmed: int = 0) -> DriverInfo:
+    return DriverInfo(kappa_cmd_1pm=kappa_cmd_1pm, edging_cmd_rad=out.edging_cmd_rad, zmp_y_est_m=out.zmp_y_est_m,
+                      stability_index=out.stability_index, planner_status=planner_status,
+                      tracks_confirmed=tracks_confirmed)
+
+
+class SineCurvature:
+    """Open loop through the full stability controller: kappa(t) = A sin(2 pi t / T), no perception or planner."""
+
+    def __init__(self, amplitude_1pm: float, period_s: float) -> None:
+        self.amplitude_1pm = amplitude_1pm
+        self.period_s = period_s
+        self._controller: StabilityController | None = None
+
+    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
+        self._controller = StabilityController(config)
+
+    def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
+        assert self._controller is not None
+        obs = result.observation
+        kappa = self.amplitude_1pm * math.sin(2.0 * math.pi * obs.t_s / self.period_s)
+        out = self._controller.step(controller_input(obs, kappa))
+        return joint_command(out), control_info(out, kappa, planner_status="open_loop_sine")
+
+    def summary(self) -> dict[str, Any]:
+        return {"mode": "none"}
