@@ -102,6 +102,7 @@ class RobotDynamics:
                        for link in range(-1, len(LINK_NAMES))]
         self.total_mass_kg = float(sum(self.masses))
         self._targets = JointCommand(0.0, 0.0, 0.0)
+        self._com_positions: list[tuple[float, float, float]] = []
         self.apply_targets(self._targets)
         self.state = self._read_state()
 
@@ -168,11 +169,8 @@ class RobotDynamics:
         return self.state
 
     def link_positions_s(self) -> list[tuple[float, float, float]]:
-        """Centre of mass of every link (base first) in S."""
-        cid = self.cid
-        states = pb.getLinkStates(self.body, ALL_LINKS, physicsClientId=cid)
-        base_pos = pb.getBasePositionAndOrientation(self.body, physicsClientId=cid)[0]
-        return [tuple(base_pos)] + [tuple(st[0]) for st in states]
+        """Centre of mass of every link (base first) in S, as of the last step."""
+        return self._com_positions
 
     def link_frames_s(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float, float]]]:
         """Link frame (not COM) poses in S, base first: for the scene's visual copy and the camera."""
@@ -183,10 +181,13 @@ class RobotDynamics:
 
     def com_s(self) -> tuple[float, float, float]:
         """Centre of mass of the whole robot in S."""
-        pos = np.array(self.link_positions_s())
-        m = np.array(self.masses)
-        c = (m[:, None] * pos).sum(axis=0) / m.sum()
-        return (float(c[0]), float(c[1]), float(c[2]))
+        total = self.total_mass_kg
+        cx = cy = cz = 0.0
+        for m, (x, y, z) in zip(self.masses, self._com_positions):
+            cx += m * x
+            cy += m * y
+            cz += m * z
+        return (cx / total, cy / total, cz / total)
 
     def _read_state(self) -> RobotState:
         cid = self.cid
@@ -194,7 +195,9 @@ class RobotDynamics:
         pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
         lin, ang = pb.getBaseVelocity(body, physicsClientId=cid)
         js = pb.getJointStates(body, ACTUATED, physicsClientId=cid)
-        ski_states = pb.getLinkStates(body, [JOINT_SKI_LEFT, JOINT_SKI_RIGHT], physicsClientId=cid)
+        links = pb.getLinkStates(body, ALL_LINKS, physicsClientId=cid)
+        self._com_positions = [(pos[0], pos[1], pos[2])] + [(st[0][0], st[0][1], st[0][2]) for st in links]
+        ski_states = (links[JOINT_SKI_LEFT], links[JOINT_SKI_RIGHT])
         rot = pb.getMatrixFromQuaternion(quat)
         edging = -math.atan2(rot[7], rot[4])  # base y axis (column 1): (rot[1], rot[4], rot[7])
         fl = fr = 0.0
