@@ -525,7 +525,7 @@ class CurvatureSmoothingConfig:
 class PathTrackingConfig:
     """The curvature law that follows the planned line (planning/tracking.py)."""
 
-    curvature_lag_s: float = fld(0.3, lo=0.0, hi=2.0, unit="s",
+    curvature_lag_s: float = fld(0.4, lo=0.0, hi=2.0, unit="s",
                                  doc="first-order lag of the achieved curvature behind the command (planner's model)")
     preview_time_s: float = fld(0.4, lo=0.0, hi=2.0, unit="s",
                                 doc="the pose is predicted this far ahead with the lag model; the line starts there")
@@ -575,7 +575,8 @@ class PlannerConfig:
                                      doc="the line is drawn within this fraction of the curvature bound (the rest "
                                          "is authority left for tracking)")
     curvature_excess_weight: float = fld(1.0e4, lo=0.0, hi=1.0e6,
-                                         doc="cost of the line's curvature beyond the bound at the current speed")
+                                         doc="cost of the line's curvature beyond line_bound_fraction of the bound "
+                                             "expected at the speed the skier will have there")
     replan_period_s: float = fld(0.1, lo=0.0, hi=5.0, unit="s",
                                  doc="the line is replanned this often (and whenever the gates or obstacles change)")
     speed_rate_filter_s: float = fld(1.0, lo=0.0, hi=60.0, unit="s",
@@ -589,6 +590,14 @@ class PlannerConfig:
                                   doc="all gates behind and none new for this long: finished")
     smoothing: CurvatureSmoothingConfig = section(CurvatureSmoothingConfig)
     tracking: PathTrackingConfig = section(PathTrackingConfig)
+
+    def validate(self) -> None:
+        if self.window_margin_m > self.passage_margin_m:
+            raise ConfigError("", "window_margin_m", f"{self.window_margin_m:g} must not exceed passage_margin_m "
+                              f"{self.passage_margin_m:g} (the passage point lies inside the window)")
+        if self.min_window_margin_m > self.window_margin_m:
+            raise ConfigError("", "min_window_margin_m", f"{self.min_window_margin_m:g} must not exceed "
+                              f"window_margin_m {self.window_margin_m:g}")
 
 
 @dataclass(frozen=True)
@@ -734,15 +743,20 @@ class ControllerConfig:
     leg_accel_mps2: float = fld(0.15, lo=0.01, hi=100.0, unit="m/s^2",
                                 doc="leg reference acceleration limit (1 m/s^2 moves the ZMP about 0.1 m)")
     leg_jerk_mps3: float = fld(1.0, lo=0.01, hi=1.0e4, unit="m/s^3", doc="leg reference jerk limit")
-    trunk_speed_radps: float = fld(0.6, lo=0.01, hi=50.0, unit="rad/s",
+    trunk_speed_radps: float = fld(1.0, lo=0.01, hi=50.0, unit="rad/s",
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
-    trunk_accel_radps2: float = fld(0.5, lo=0.01, hi=1000.0, unit="rad/s^2",
+    trunk_accel_radps2: float = fld(2.0, lo=0.01, hi=1000.0, unit="rad/s^2",
                                     doc="trunk reference acceleration limit (its reaction moves the ZMP)")
-    trunk_jerk_radps3: float = fld(5.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
+    trunk_jerk_radps3: float = fld(10.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",
                                            doc="edging the legs remove at full fuzzy leg output")
+    edging_curvature_tolerance: float = fld(0.10, lo=0.0, hi=0.5,
+                                            doc="in Howe's region the edging may carve up to this fraction "
+                                                "tighter than commanded to balance the turn (0: least edging)")
+    edge_contact_deg: float = fld(1.2, lo=0.01, hi=10.0, unit="deg",
+                                  doc="edging over which a flat ski rolls onto its low edge (support region)")
     edging_index_floor: float = fld(0.4, lo=-1.0, hi=0.99,
                                     doc="standing-still stability index the edging target keeps at the "
                                         "current speed (inner side); -1 disables the cap")

@@ -22,5 +22,5 @@ gates:
 - {x_m: 117.21, y_m: -1.64, width_m: 4.0, color: red}
 - {x_m: 132.57, y_m: 1.51, width_m: 4.0, color: blue}
 obstacles:
-- {x_m: 32.09, y_m: -0.88, radius_m: 0.59, kind: tree}
+- {x_m: 32.12, y_m: -0.92, radius_m: 0.59, kind: tree}
 finish_x_m: 157.5682669408549

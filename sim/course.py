@@ -211,7 +211,7 @@ def _draw(rng: np.random.Generator, seed: int, spec: GeneratorSpec, name: str | 
     py = [0.0]
     for y in ys:
         turning_pole = y - math.copysign(half_w, y)
-        py.append(turning_pole - math.copysign(spec.pass_margin_m, y))
+        py.append(turning_pole + math.copysign(spec.pass_margin_m, y))  # inside the gate
     py.append(0.0)
     if len(px) >= 3 and _line_max_curvature(px, py) > 1.0 / spec.min_line_radius_m:
         return None
@@ -225,11 +225,13 @@ def _draw(rng: np.random.Generator, seed: int, spec: GeneratorSpec, name: str | 
     while len(obstacles) < spec.obstacles and tries < 500:
         tries += 1
         k = int(rng.integers(0, max(1, len(xs) - 1)))
-        ox = rng.uniform(xs[k] + 4.0, xs[k + 1] - 4.0) if len(xs) >= 2 else rng.uniform(start_x + 15.0, finish - 5.0)
+        ox = rng.uniform(xs[k] + 5.0, xs[k + 1] - 5.0) if len(xs) >= 2 else rng.uniform(start_x + 15.0, finish - 5.0)
         line_y = float(np.interp(ox, px, py))
         radius = float(rng.uniform(0.3, 0.6))
-        # beside the line, a corridor of >= 1.5 m left open on one side
-        oy = line_y + float(rng.choice([-1.0, 1.0])) * rng.uniform(0.2, 1.0)
+        # the disc's edge 0-0.4 m beside the line through the passage points: the skis' footprint
+        # (half-width 0.18 m) plus a margin crosses it, so the line must bend by up to about 0.5 m,
+        # and the other side stays open
+        oy = line_y + float(rng.choice([-1.0, 1.0])) * (radius + rng.uniform(0.0, 0.4))
         if abs(oy) > spec.width_m / 2.0 - 2.0:
             continue
         if any(math.hypot(ox - o.x_m, oy - o.y_m) < 8.0 for o in obstacles):

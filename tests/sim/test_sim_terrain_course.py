@@ -92,7 +92,8 @@ def test_generated_courses_are_skiable(seed: int) -> None:
     from scipy.interpolate import CubicSpline
 
     pts_x = [course.start.x_m, *xs, course.finish_x_m]
-    pts_y = [0.0] + [g.y_m - math.copysign(g.width_m / 2 + 0.7, g.y_m) for g in course.gates] + [0.0]
+    # passage points 0.7 m inside the turning pole (the pole nearer the axis)
+    pts_y = [0.0] + [g.y_m - math.copysign(g.width_m / 2 - 0.7, g.y_m) for g in course.gates] + [0.0]
     sp = CubicSpline(pts_x, pts_y, bc_type="clamped")
     xx = np.linspace(pts_x[0], pts_x[-1], 2000)
     curv = np.abs(sp(xx, 2)) / (1 + sp(xx, 1) ** 2) ** 1.5

@@ -1,0 +1,124 @@
+"""Benchmark of one planner tick (planning/, target <= 50 us median on one core; DESIGN.md section 7 budgets
+100 us for the whole control tick).
+
+One tick = ``Planner.step``: course memory, passage windows, the line (replanned every
+``planner.replan_period_s`` and whenever the gates or obstacles ahead change), the tracking law, the limits
+and the ruckig update. The inputs are recorded from a kinematic closed loop (unicycle, curvature lag 0.3 s,
+speed 2 -> 6 m/s) on generated courses with 0, 1 and 2 obstacles, the tracks reported at the camera rate
+(10 Hz) within 25 m and +-40 deg; the recorded inputs are then replayed into a fresh planner and each step
+timed. Prints one JSON object: the median, percentiles and the medians of ticks with and without a replan.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import time
+
+from autoski.config import Config
+from perception.messages import (
+    GateColor,
+    GateTrack,
+    ObstacleEstimate,
+    ObstacleKind,
+    PerceptionSource,
+    Pose2D,
+    TrackList,
+    TrackStatus,
+)
+from planning import Planner, PlannerInput
+from sim.course import Course, GeneratorSpec, generate_course
+
+SEEDS = (1, 2, 3)  # 1, 2 and 0 obstacles
+REPEATS = 3
+COV = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.01))
+
+
+def _tracks(t_s: float, pose: Pose2D, course: Course) -> TrackList:
+    def seen(x: float, y: float) -> bool:
+        fx, fy = pose.to_skier((x, y))
+        return fx > 0.0 and math.hypot(fx, fy) <= 25.0 and abs(math.atan2(fy, fx)) <= math.radians(40.0)
+
+    gates = tuple(GateTrack(i, GateColor.RED if g.color == "red" else GateColor.BLUE, TrackStatus.CONFIRMED,
+                            (g.x_m, g.y_m), g.width_m, COV, 10, 0, 0.0, t_s)
+                  for i, g in enumerate(course.gates) if seen(g.x_m, g.y_m))
+    obstacles = tuple(ObstacleEstimate(k, ObstacleKind.ROCK, (o.x_m, o.y_m), o.radius_m, 10, t_s)
+                      for k, o in enumerate(course.obstacles) if seen(o.x_m, o.y_m))
+    return TrackList(t_s, PerceptionSource.ORACLE, gates, obstacles)
+
+
+def _record(cfg: Config, course: Course) -> list[PlannerInput]:
+    planner = Planner(cfg)
+    dt = 1.0 / cfg.sim.control_hz
+    x, y, psi, kappa, t = course.start.x_m, course.start.y_m, 0.0, 0.0, 0.0
+    tracks = _tracks(0.0, Pose2D(x, y, psi), course)
+    out: list[PlannerInput] = []
+    k = 0
+    while x < course.finish_x_m and t < 90.0:
+        v = min(6.0, 2.0 + 0.25 * t)
+        pose = Pose2D(x, y, psi)
+        if k % (cfg.sim.control_hz // cfg.camera.hz) == 0:
+            tracks = _tracks(t, pose, course)
+        inp = PlannerInput(t, pose, v, tracks)
+        out.append(inp)
+        cmd = planner.step(inp).kappa_cmd_1pm
+        kappa += (cmd - kappa) * (1.0 - math.exp(-dt / 0.3))
+        dpsi = v * kappa * dt
+        x += v * dt * math.cos(psi + 0.5 * dpsi)
+        y += v * dt * math.sin(psi + 0.5 * dpsi)
+        psi += dpsi
+        t += dt
+        k += 1
+    return out
+
+
+def main() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
+    cfg = Config()
+    runs = [_record(cfg, generate_course(seed, GeneratorSpec(obstacles=seed % 3))) for seed in SEEDS]
+    clock = time.perf_counter_ns
+    best: tuple[list[int], list[bool]] | None = None
+    for _ in range(REPEATS):
+        samples: list[int] = []
+        replans: list[bool] = []
+        for inputs in runs:
+            planner = Planner(cfg)
+            for inp in inputs:
+                before = planner.plan
+                t0 = clock()
+                planner.step(inp)
+                samples.append(clock() - t0)
+                replans.append(planner.plan is not before)
+        if best is None or statistics.median(samples) < statistics.median(best[0]):
+            best = (samples, replans)
+    assert best is not None
+    samples, replans = best
+    ordered = sorted(samples)
+    with_plan = [s for s, r in zip(samples, replans) if r]
+    without = [s for s, r in zip(samples, replans) if not r]
+
+    def pct(p: float) -> float:
+        return ordered[min(len(ordered) - 1, int(p * len(ordered)))] / 1000.0
+
+    result: dict[str, float | int | str | bool] = {
+        "benchmark": "planner_tick",
+        "ticks": len(samples),
+        "median_us": statistics.median(samples) / 1000.0,
+        "p90_us": pct(0.90),
+        "p99_us": pct(0.99),
+        "max_us": ordered[-1] / 1000.0,
+        "mean_us": statistics.fmean(samples) / 1000.0,
+        "replan_fraction": len(with_plan) / len(samples),
+        "median_without_replan_us": statistics.median(without) / 1000.0 if without else math.nan,
+        "median_replan_us": statistics.median(with_plan) / 1000.0 if with_plan else math.nan,
+        "target_median_us": 50.0,
+    }
+    result["meets_target"] = statistics.median(samples) / 1000.0 <= 50.0
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,409 @@
+"""The planned line: the smoothest line y(x) from the skier through the next gate windows, around obstacles.
+
+DESIGN.md section 5: passage points per gate, obstacles as keep-out discs, a desired curvature. The line is
+sampled at nodes x_j = x0 + j h along W x (the course runs down the fall line, so y is a function of x).
+Two nodes are fixed: the start (the skier's predicted position) and one behind it, placed so that the
+start's heading and curvature continue the skier's. The free offsets minimise
+
+    J = sum (second difference)^2 / h^3 + lambda sum (third difference)^2 / h^5 + w sum (crossing - passage)^2
+      ~ int kappa^2 dx + lambda int kappa'^2 dx + w sum over gates of the squared miss of the passage point
+
+subject to bounds on single nodes (a box-constrained QP, planning/boxqp.py):
+- a gate window: both nodes bracketing the gate's x lie in [lo, hi], so the line crosses the gate line
+  inside the window (planning/passages.py: at least ``window_margin_m`` inside either pole);
+- an obstacle's keep-out disc (radius R grown by the robot's half-width and a margin), passed on a chosen
+  side: the nodes over the disc lie outside a slightly inflated disc (radius R' = h/4 + sqrt(h^2/16 + R^2))
+  on that side of its centre line, the nodes a step beyond it on that side, which keeps every segment of
+  the polyline through the nodes out of the disc of radius R (see ``node_radius_m``);
+- reach: a bound the skier cannot meet from the start with the curvature bound K (the offset from the
+  straight continuation is at most K d^2 / 2 at distance d) is relaxed to that envelope, so no constraint
+  asks for more than the skis can do (bounding every node by the envelope was tried: on the closed-loop
+  courses it gave gates up too early). A gate whose window had to be relaxed is out of reach: its window is
+  widened to ``min_window_margin_m``, then the gate is given up for the next one (``dropped_gate_id``); a
+  relaxed disc is reported (``LineStatus.OBSTACLE_TOO_CLOSE``, the line passes as far as it can).
+
+Obstacle method: a lattice over the discrete choice, a line per combination of sides of the obstacles that
+the unobstructed line would hit (nearest ``max_obstacles``), each the exact QP optimum for its sides, scored
+by J, the curvature beyond the bound expected at the speed the skier will have there, and a hysteresis
+against switching side from the previous plan; the cheapest line that clears every disc wins. Unlike a
+potential-field term (the paper's reference [7] uses one for null-space motion), no clearance depends on a
+tuned repulsive gain, there are no local minima between two discs, and the clearance of the chosen
+polyline is guaranteed by its constraints (and reported). Pure functions; the caller keeps the sides.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from enum import StrEnum
+from functools import lru_cache
+from itertools import product
+
+import numpy as np
+import numpy.typing as npt
+
+from autoski.config import PlannerConfig
+from perception.messages import PoleSide
+from planning.boxqp import QPStatus, solve_box_qp
+from planning.passages import PassageWindow
+
+FloatArray = npt.NDArray[np.float64]
+BoundFn = Callable[[FloatArray], FloatArray]
+FIXED_NODES = 2
+BIG_M = 1.0e6
+NO_ID = -1
+CLEARANCE_TOLERANCE_M = 1e-9
+
+
+class LineStatus(StrEnum):
+    CLEAR = "clear"  # no obstacle bends the line
+    BENT_BY_OBSTACLE = "bent_by_obstacle"  # a keep-out disc bound is active: the line goes round it
+    OBSTACLE_TOO_CLOSE = "obstacle_too_close"  # a disc is out of reach or no side works: the line enters it
+
+
+@dataclass(frozen=True)
+class LineStart:
+    """The skier at planning time (predicted): position and heading in W, the curvature carved then."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    kappa_1pm: float
+
+
+@dataclass(frozen=True)
+class KeepOut:
+    """A keep-out disc: the obstacle grown by the robot's half-width and the margin."""
+
+    obstacle_id: int
+    center_w_m: tuple[float, float]
+    radius_m: float  # grown
+
+
+@dataclass(frozen=True)
+class LineSettings:
+    step_m: float
+    curvature_rate_weight_m2: float
+    max_slope_deg: float
+    max_obstacles: int
+    side_hysteresis: float
+    curvature_excess_weight: float
+    max_horizon_m: float
+    passage_weight_1pm3: float
+    min_window_margin_m: float
+
+    @staticmethod
+    def from_config(pc: PlannerConfig) -> LineSettings:
+        return LineSettings(pc.grid_step_m, pc.curvature_rate_weight_m2, pc.max_slope_deg, pc.max_obstacles,
+                            pc.side_hysteresis, pc.curvature_excess_weight, pc.max_horizon_m, pc.passage_weight_1pm3,
+                            pc.min_window_margin_m)
+
+
+@dataclass(frozen=True)
+class PlannedLine:
+    """Nodes of the line and their slope and curvature (lists: cheap per-tick interpolation).
+
+    Node 0 lies one step behind the start (it carries the start's heading and curvature); the line is the
+    polyline through the nodes, which is what the keep-out clearance holds for.
+    """
+
+    x0_m: float
+    step_m: float
+    y_m: list[float]
+    slope: list[float]
+    kappa_1pm: list[float]
+    status: LineStatus
+    sides: dict[int, int]  # obstacle id -> +1 passed on its left (line above it), -1 on its right
+    cost: float
+    min_keepout_margin_m: float  # least (distance of the polyline to a disc centre - grown radius); inf: none
+    qp_iterations: int
+    dropped_gate_id: int = NO_ID  # the first gate, given up as out of reach (NO_ID: none)
+    unreachable_gate_ids: tuple[int, ...] = ()  # windows the reach envelope had to relax
+
+    @property
+    def x_end_m(self) -> float:
+        return self.x0_m + self.step_m * (len(self.y_m) - 1)
+
+    def xs(self) -> FloatArray:
+        return self.x0_m + self.step_m * np.arange(len(self.y_m), dtype=np.float64)
+
+    def _locate(self, x_m: float) -> tuple[int, float]:
+        u = (x_m - self.x0_m) / self.step_m
+        n = len(self.y_m) - 1
+        if u <= 0.0:
+            return 0, 0.0
+        if u >= n:
+            return n - 1, 1.0
+        j = int(u)
+        return j, u - j
+
+    def y_at(self, x_m: float) -> float:
+        """The polyline through the nodes; beyond its ends, its end slopes."""
+        if x_m > self.x_end_m:
+            return self.y_m[-1] + self.slope[-1] * (x_m - self.x_end_m)
+        if x_m < self.x0_m:
+            return self.y_m[0] + self.slope[0] * (x_m - self.x0_m)
+        j, f = self._locate(x_m)
+        return self.y_m[j] + f * (self.y_m[j + 1] - self.y_m[j])
+
+    def slope_at(self, x_m: float) -> float:
+        j, f = self._locate(x_m)
+        return self.slope[j] + f * (self.slope[j + 1] - self.slope[j])
+
+    def kappa_at(self, x_m: float) -> float:
+        if x_m > self.x_end_m:
+            return 0.0
+        j, f = self._locate(x_m)
+        return self.kappa_1pm[j] + f * (self.kappa_1pm[j + 1] - self.kappa_1pm[j])
+
+
+# ------------------------------------------------------------------------------------------ geometry
+
+
+@lru_cache(maxsize=256)
+def _hessian(n: int, step_m: float, weight_m2: float) -> FloatArray:
+    d2 = np.zeros((max(n - 2, 0), n))
+    for i in range(n - 2):
+        d2[i, i:i + 3] = (1.0, -2.0, 1.0)
+    d3 = np.zeros((max(n - 3, 0), n))
+    for i in range(n - 3):
+        d3[i, i:i + 4] = (-1.0, 3.0, -3.0, 1.0)
+    q: FloatArray = (d2.T @ d2 / step_m**3 + weight_m2 * (d3.T @ d3) / step_m**5).astype(np.float64)
+    q.setflags(write=False)
+    return q
+
+
+def polyline_margin_m(xs: FloatArray, ys: FloatArray, center: tuple[float, float], radius_m: float) -> float:
+    """Least distance from ``center`` to the polyline (xs, ys), minus ``radius_m``."""
+    px, py = xs[:-1], ys[:-1]
+    dx, dy = np.diff(xs), np.diff(ys)
+    cx, cy = center
+    ll = dx * dx + dy * dy
+    t = np.clip(((cx - px) * dx + (cy - py) * dy) / np.where(ll > 0.0, ll, 1.0), 0.0, 1.0)
+    ex, ey = px + t * dx - cx, py + t * dy - cy
+    return float(np.sqrt(np.min(ex * ex + ey * ey))) - radius_m
+
+
+def node_radius_m(radius_m: float, step_m: float) -> float:
+    """Radius R' such that a segment of horizontal extent ``step_m`` whose ends lie outside the disc of radius R'
+    and on one side of its centre line stays outside the disc of radius R.
+
+    The worst such segment has both ends on the R' circle, one at the circle's leftmost (or rightmost) point:
+    its length is sqrt(2 R' h) and its least distance to the centre sqrt(R'^2 - R' h / 2); that equals R for
+    R' = h/4 + sqrt(h^2/16 + R^2).
+    """
+    return 0.25 * step_m + math.sqrt(step_m * step_m / 16.0 + radius_m * radius_m)
+
+
+def _disc_bounds(xs: FloatArray, step_m: float, disc: KeepOut) -> tuple[npt.NDArray[np.bool_], FloatArray]:
+    """(nodes the disc constrains, their least offset from the centre line on the chosen side)."""
+    ox = disc.center_w_m[0]
+    rn = node_radius_m(disc.radius_m, step_m)
+    dx = np.abs(xs - ox)
+    mask = dx < rn + step_m
+    mask[:FIXED_NODES] = False
+    half = np.sqrt(np.maximum(rn * rn - dx * dx, 0.0))
+    return mask, half
+
+
+# ------------------------------------------------------------------------------------------ the problem
+
+
+@dataclass
+class _Problem:
+    xs: FloatArray
+    fixed: FloatArray
+    P: FloatArray
+    b: FloatArray
+    const: float
+    lo: FloatArray
+    hi: FloatArray
+    reach_lo: FloatArray
+    reach_hi: FloatArray
+    window_nodes: dict[int, list[int]]
+
+
+def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, settings: LineSettings,
+             reach_kappa_1pm: float) -> _Problem:
+    """Grid, fixed nodes, cost y'Py - 2 b'y + const, the window bounds and the reach envelope."""
+    h = settings.step_m
+    length = min(max(x_end_m - start.x_m, FIXED_NODES * h), settings.max_horizon_m)
+    n = math.ceil(length / h) + 2
+    xs: FloatArray = start.x_m + h * np.arange(-1, n - 1, dtype=np.float64)
+    max_slope = math.tan(math.radians(settings.max_slope_deg))
+    s0 = max(-max_slope, min(max_slope, math.tan(start.heading_rad)))
+    y0 = start.y_m
+    sec3 = (1.0 + s0 * s0) ** 1.5
+    fixed = np.array([y0 - h * s0 + 0.5 * h * h * start.kappa_1pm * sec3, y0])  # behind the start, the start
+    P = _hessian(n, h, settings.curvature_rate_weight_m2).copy()
+    b = np.zeros(n)
+    const = 0.0
+    lo = np.full(n, -BIG_M)
+    hi = np.full(n, BIG_M)
+    wgt = settings.passage_weight_1pm3
+    window_nodes: dict[int, list[int]] = {}
+    for w in windows:
+        u = (w.x_m - float(xs[0])) / h
+        j = math.floor(u)
+        if j + 1 >= n or j < FIXED_NODES - 1:
+            continue  # at or behind the start: nothing left to plan for this gate
+        nodes = [k for k in (j, j + 1) if k >= FIXED_NODES]
+        for k in nodes:
+            lo[k] = max(lo[k], w.lo_y_m)
+            hi[k] = min(hi[k], w.hi_y_m)
+        window_nodes[w.gate_id] = nodes
+        f = u - j
+        a = np.array([1.0 - f, f])
+        P[j:j + 2, j:j + 2] += wgt * np.outer(a, a)
+        b[j:j + 2] += wgt * w.passage_w_m[1] * a
+        const += wgt * w.passage_w_m[1] ** 2
+    d = xs - start.x_m
+    straight = y0 + s0 * d
+    reach = 0.5 * reach_kappa_1pm * sec3 * d * d
+    return _Problem(xs, fixed, P, b, const, lo, hi, straight - reach, straight + reach, window_nodes)
+
+
+def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
+              settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float,
+              previous_sides: dict[int, int] | None = None) -> PlannedLine:
+    """The cheapest line over the side combinations of the obstacles the unobstructed line would hit.
+
+    ``kappa_bound`` maps node x to the curvature the line should stay within there (the speed grows
+    downhill): curvature beyond it is penalised. ``reach_kappa_1pm`` is the curvature of the reach envelope.
+    When the first gate's window is out of reach it is widened to ``min_window_margin_m`` from the poles,
+    then, if another gate follows, dropped (``dropped_gate_id``).
+    """
+    prev = previous_sides or {}
+    line = _best_line(start, windows, keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev, NO_ID)
+    if not windows or windows[0].gate_id not in line.unreachable_gate_ids:
+        return line
+    w0 = windows[0]
+    wm = w0.lo_y_m - w0.pole_w_m[1] if w0.turning_pole is PoleSide.RIGHT else w0.pole_w_m[1] - w0.hi_y_m
+    d = max(wm - settings.min_window_margin_m, 0.0)
+    wide = replace(w0, lo_y_m=w0.lo_y_m - d, hi_y_m=w0.hi_y_m + d)
+    line = _best_line(start, [wide, *windows[1:]], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm,
+                      prev, NO_ID)
+    if w0.gate_id not in line.unreachable_gate_ids or len(windows) < 2:
+        return line
+    return _best_line(start, windows[1:], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev,
+                      w0.gate_id)
+
+
+def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
+               settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float, prev: dict[int, int],
+               dropped_gate_id: int) -> PlannedLine:
+    pr = _problem(start, windows, x_end_m, settings, reach_kappa_1pm)
+    xs, fixed, P, b = pr.xs, pr.fixed, pr.P, pr.b
+    h = settings.step_m
+    H = 2.0 * P[FIXED_NODES:, FIXED_NODES:]
+    c = 2.0 * (P[FIXED_NODES:, :FIXED_NODES] @ fixed - b[FIXED_NODES:])
+    bound = kappa_bound(xs)
+    relevant = [d for d in keepouts
+                if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
+    disc_data = {d.obstacle_id: _disc_bounds(xs, h, d) for d in relevant}
+    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess)
+    committed_x = windows[-1].x_m if windows else -math.inf
+    sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
+
+    def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
+        lo, hi = pr.lo.copy(), pr.hi.copy()
+        by_disc_lo = np.zeros(xs.shape[0], dtype=bool)
+        by_disc_hi = np.zeros(xs.shape[0], dtype=bool)
+        for d in relevant:
+            side = sides.get(d.obstacle_id)
+            if side is None:
+                continue
+            mask, half = disc_data[d.obstacle_id]
+            oy = d.center_w_m[1]
+            if side > 0:
+                need = np.where(mask, oy + half, -BIG_M)
+                by_disc_lo |= need > lo
+                lo = np.maximum(lo, need)
+            else:
+                need = np.where(mask, oy - half, BIG_M)
+                by_disc_hi |= need < hi
+                hi = np.minimum(hi, need)
+        relax_lo = lo > pr.reach_hi
+        relax_hi = hi < pr.reach_lo
+        lo = np.where(relax_lo, pr.reach_hi, lo)
+        hi = np.where(relax_hi, pr.reach_lo, hi)
+        res = solve_box_qp(H, c, lo[FIXED_NODES:], hi[FIXED_NODES:])
+        if res.status is QPStatus.INFEASIBLE:
+            return None, []
+        y = np.concatenate([fixed, res.x])
+        cost = max(float(y @ P @ y - 2.0 * b @ y) + pr.const, 0.0)
+        kappa, slope = _curvature(y, h, start.kappa_1pm)
+        excess = np.maximum(np.abs(kappa) - bound, 0.0)
+        cost += settings.curvature_excess_weight * float(excess @ excess) * h
+        if any(prev.get(k, s) != s for k, s in sides.items() if k in sticky):
+            cost *= 1.0 + settings.side_hysteresis
+        margins = {d.obstacle_id: polyline_margin_m(xs, y, d.center_w_m, d.radius_m) for d in relevant}
+        hit = [k for k, m in margins.items() if m < -CLEARANCE_TOLERANCE_M]
+        relaxed = relax_lo | relax_hi
+        unreachable = tuple(g for g, nodes in pr.window_nodes.items() if relaxed[nodes].any())
+        bent = (res.active_lower & by_disc_lo[FIXED_NODES:]) | (res.active_upper & by_disc_hi[FIXED_NODES:])
+        status = LineStatus.BENT_BY_OBSTACLE if bent.any() else LineStatus.CLEAR
+        if hit:
+            status = LineStatus.OBSTACLE_TOO_CLOSE
+        line = PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(), status,
+                           {k: v for k, v in sides.items() if k in sticky}, cost,
+                           min(margins.values()) if margins else math.inf, res.iterations, dropped_gate_id,
+                           unreachable)
+        return line, [k for k in hit if k not in sides]
+
+    base, hit = solve({})
+    if base is None:  # the windows alone are inconsistent (cannot happen for windows at distinct x)
+        y = fixed[1] + (fixed[1] - fixed[0]) / h * (xs - xs[1])
+        kappa, slope = _curvature(y, h, 0.0)
+        return PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(),
+                           LineStatus.OBSTACLE_TOO_CLOSE, {}, math.inf, -math.inf, 0, dropped_gate_id)
+    if not hit:
+        return base
+    considered: list[int] = []
+    best: PlannedLine | None = None
+    fallback: PlannedLine | None = None
+    for _round in range(3):
+        new = [k for k in hit if k not in considered]
+        if not new:
+            break
+        considered = _nearest([*considered, *new], relevant, settings.max_obstacles)
+        hit = []
+        for combo in product((1, -1), repeat=len(considered)):
+            line, line_hit = solve(dict(zip(considered, combo)))
+            if line is None:
+                continue
+            hit.extend(k for k in line_hit if k not in hit)
+            if line.status is LineStatus.OBSTACLE_TOO_CLOSE:
+                if fallback is None or line.min_keepout_margin_m > fallback.min_keepout_margin_m:
+                    fallback = line
+            elif best is None or line.cost < best.cost:
+                best = line
+        if best is not None:
+            return best
+    return fallback if fallback is not None else base
+
+
+def _nearest(ids: list[int], relevant: list[KeepOut], count: int) -> list[int]:
+    by_id = {d.obstacle_id: d for d in relevant}
+    ordered = sorted(set(ids), key=lambda k: (by_id[k].center_w_m[0], k))
+    return ordered[:count]
+
+
+def _curvature(y: FloatArray, step_m: float, kappa0: float) -> tuple[FloatArray, FloatArray]:
+    """Curvature and slope at the nodes from central differences (ends: one-sided slope, end curvature held)."""
+    n = y.shape[0]
+    slope = np.empty(n)
+    kappa = np.empty(n)
+    if n >= 3:
+        slope[1:-1] = (y[2:] - y[:-2]) / (2.0 * step_m)
+        d2 = (y[2:] - 2.0 * y[1:-1] + y[:-2]) / step_m**2
+        kappa[1:-1] = d2 / (1.0 + slope[1:-1] ** 2) ** 1.5
+        slope[0] = (y[1] - y[0]) / step_m
+        slope[-1] = (y[-1] - y[-2]) / step_m
+        kappa[0] = kappa0
+        kappa[-1] = kappa[-2]
+    else:
+        slope[:] = (y[-1] - y[0]) / step_m if n > 1 else 0.0
+        kappa[:] = 0.0
+    return kappa, slope

@@ -1,0 +1,92 @@
+"""Passage points: on which side of which pole the line crosses a gate (DESIGN.md section 5, "Planner").
+
+A slalom gate is two poles on a line along W y. The skier turns around one of them, the turning pole: the
+one nearer the line joining the neighbouring gates (or, at the first and last gate, nearer the one
+neighbour there is: the start position before the first gate, the previous gate after the last). The
+passage point lies ``margin`` inside the turning pole on the gate line; the line may cross anywhere in the
+window from the passage point to ``margin`` inside the other pole. Pure geometry, no state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from perception.messages import PoleSide, Vec2
+
+
+@dataclass(frozen=True)
+class GateGeometry:
+    """A gate in W: centre and pole-to-pole width (poles at (x, y +- width / 2))."""
+
+    gate_id: int
+    center_w_m: Vec2
+    width_m: float
+
+
+@dataclass(frozen=True)
+class PassageWindow:
+    """The crossing allowed at one gate: turning pole, passage point and the window of y on the gate line."""
+
+    gate_id: int
+    x_m: float
+    turning_pole: PoleSide
+    pole_w_m: Vec2
+    passage_w_m: Vec2
+    lo_y_m: float
+    hi_y_m: float
+
+
+def reference_y_m(x_m: float, previous_w_m: Vec2 | None, next_w_m: Vec2 | None) -> float | None:
+    """y at ``x_m`` of the line joining the neighbours (the one neighbour's y if only one is known)."""
+    if previous_w_m is not None and next_w_m is not None:
+        dx = next_w_m[0] - previous_w_m[0]
+        if abs(dx) < 1e-9:
+            return 0.5 * (previous_w_m[1] + next_w_m[1])
+        u = (x_m - previous_w_m[0]) / dx
+        return previous_w_m[1] + u * (next_w_m[1] - previous_w_m[1])
+    if previous_w_m is not None:
+        return previous_w_m[1]
+    if next_w_m is not None:
+        return next_w_m[1]
+    return None
+
+
+def passage_window(gate: GateGeometry, previous_w_m: Vec2 | None, next_w_m: Vec2 | None,
+                   passage_margin_m: float, window_margin_m: float) -> PassageWindow:
+    """The turning pole of ``gate`` (given its neighbours' centres), its passage point and crossing window.
+
+    The passage point lies ``passage_margin_m`` inside the turning pole, the window spans from
+    ``window_margin_m`` inside the turning pole to as far inside the other pole (the passage point is kept
+    inside the window). With no neighbour at all the pole nearer y = 0 (the course axis) turns. Margins
+    are capped at half the width (the window then shrinks to the gate's centre).
+    """
+    gx, gy = gate.center_w_m
+    half = 0.5 * gate.width_m
+    ref = reference_y_m(gx, previous_w_m, next_w_m)
+    if ref is None:
+        ref = 0.0
+    wm = min(window_margin_m, half)
+    pm = min(max(passage_margin_m, wm), gate.width_m - wm)
+    if gy >= ref:  # the gate lies left of its neighbours' line: the right pole (lower y) is the nearer one
+        pole = (gx, gy - half)
+        lo, hi = pole[1] + wm, gy + half - wm
+        side = PoleSide.RIGHT
+        point = (gx, pole[1] + pm)
+    else:
+        pole = (gx, gy + half)
+        lo, hi = gy - half + wm, pole[1] - wm
+        side = PoleSide.LEFT
+        point = (gx, pole[1] - pm)
+    return PassageWindow(gate.gate_id, gx, side, pole, point, lo, hi)
+
+
+def passage_windows(gates: list[GateGeometry], previous_w_m: Vec2 | None, passage_margin_m: float,
+                    window_margin_m: float, count: int) -> list[PassageWindow]:
+    """Windows of the first ``count`` of ``gates`` (in course order), each from its neighbours."""
+    out: list[PassageWindow] = []
+    prev = previous_w_m
+    for i, gate in enumerate(gates[:count]):
+        nxt = gates[i + 1].center_w_m if i + 1 < len(gates) else None
+        out.append(passage_window(gate, prev, nxt, passage_margin_m, window_margin_m))
+        prev = gate.center_w_m
+    return out

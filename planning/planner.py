@@ -1,0 +1,204 @@
+"""The planner: gate tracks and obstacles to a ruckig-smoothed curvature command, one call per control cycle.
+
+DESIGN.md section 5 ("Planner"), the chain of the paper's skier: the turn radius depends only on the skis'
+edging (paper eq. (2)), so the planner's output is a desired curvature kappa = 1/R for the controller to
+turn into edging. Each ``step``:
+
+1. remembers the confirmed gates and the obstacles (planning/memory.py) and which gates are behind;
+2. picks the next ``lookahead_gates`` gates and their passage windows on the correct side of the turning
+   pole (planning/passages.py);
+3. predicts the pose ``tracking.preview_time_s`` ahead with a first-order model of the curvature lag
+   (planning/tracking.py) and, every ``replan_period_s`` (at once when the gates or obstacles ahead
+   change), plans from there the smoothest line through those windows around the grown keep-out discs,
+   choosing each obstacle's side from a small lattice of candidate lines (planning/line.py);
+4. follows the line from the predicted pose with curvature feed-forward plus feedback, or, with no gate
+   ahead, returns to the course heading (curvature to 0);
+5. clips that raw curvature into the bound in force (ski and v^2 kappa, planning/limits.py) and lets
+   ruckig smooth it under the rate, acceleration and jerk limits (planning/smoothing.py).
+
+Time comes in with the input; there is no clock, file or random state. ``reset`` starts a new run.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autoski.config import Config
+from perception.messages import Pose2D
+from planning.limits import CurvatureBounds
+from planning.line import KeepOut, LineSettings, LineStart, LineStatus, PlannedLine, plan_line
+from planning.memory import CourseMemory, Disc
+from planning.messages import (
+    NO_GATE_ID,
+    LimitCheck,
+    Passage,
+    PlannerInput,
+    PlannerOutput,
+    PlannerStatus,
+)
+from planning.passages import PassageWindow, passage_windows
+from planning.smoothing import CurvatureSmoother
+from planning.tracking import PathTracker, lagged_curvature_1pm
+
+LIMIT_TOLERANCE = 1e-9
+
+
+def robot_half_width_m(config: Config) -> float:
+    """Half the skis' footprint width: (leg spacing + ski waist) / 2."""
+    return 0.5 * (config.robot.leg_spacing_m + config.ski.waist_width_m)
+
+
+class Planner:
+    """``Planner(config)``; ``reset()``; ``step(PlannerInput) -> PlannerOutput`` once per control period.
+
+    ``dt_s`` is the control period (default 1 / ``sim.control_hz``); ruckig is built for it.
+    """
+
+    def __init__(self, config: Config, dt_s: float | None = None) -> None:
+        self._config = config
+        pc = config.planner
+        self._pc = pc
+        self._dt_s = dt_s if dt_s is not None else 1.0 / config.sim.control_hz
+        self._bounds = CurvatureBounds.from_config(config)
+        self._half_width_m = robot_half_width_m(config)
+        self._grow_m = self._half_width_m + pc.obstacle_margin_m
+        self._settings = LineSettings.from_config(pc)
+        self._memory = CourseMemory(pc.gate_memory_s, pc.duplicate_gate_m)
+        self._tracker = PathTracker(pc.tracking)
+        self._smoother = CurvatureSmoother(self._dt_s, self._bounds.rate_max_1pmps, self._bounds.accel_max_1pmps2,
+                                           self._bounds.jerk_max_1pmps3)
+        self.reset()
+
+    @property
+    def config(self) -> Config:
+        return self._config
+
+    @property
+    def plan(self) -> PlannedLine | None:
+        """The line followed now (None with no gate ahead)."""
+        return self._plan
+
+    @property
+    def keepouts(self) -> tuple[KeepOut, ...]:
+        """The grown discs the current line was planned around."""
+        return self._keepouts
+
+    @property
+    def half_width_m(self) -> float:
+        return self._half_width_m
+
+    def reset(self) -> None:
+        self._memory.reset()
+        self._smoother.reset(0.0)
+        self._plan: PlannedLine | None = None
+        self._plan_t_s = -math.inf
+        self._plan_key: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
+        self._passages: tuple[Passage, ...] = ()
+        self._target_gate_id = NO_GATE_ID
+        self._keepouts: tuple[KeepOut, ...] = ()
+        self._sides: dict[int, int] = {}
+        self._speed_mps = 0.0
+        self._kappa_achieved_1pm = 0.0  # the lag model's estimate of the curvature the skis carve now
+        self._speed_rate_mps2 = 0.0  # low-passed rate of the speed estimate
+        self._last_speed: tuple[float, float] | None = None  # (t_s, speed_mps)
+
+    # ------------------------------------------------------------------ step
+
+    def step(self, inp: PlannerInput) -> PlannerOutput:
+        pose = inp.odometry_w
+        valid = all(math.isfinite(v) for v in (inp.t_s, pose.x_m, pose.y_m, pose.heading_rad, inp.speed_mps))
+        kappa_now = self._smoother.kappa_1pm
+        if not valid:
+            status = PlannerStatus.INVALID_INPUT
+            raw = 0.0
+        else:
+            self._speed_mps = speed = abs(inp.speed_mps)
+            self._update_speed_rate(inp.t_s, speed)
+            self._memory.update(inp.t_s, pose, inp.tracks)
+            predicted, kappa_pred = self._tracker.predict(pose, speed, self._kappa_achieved_1pm, kappa_now)
+            upcoming = self._memory.upcoming(inp.t_s, self._pc.lookahead_gates + 1)
+            if not upcoming:
+                self._plan = None
+                self._passages = ()
+                self._plan_key = ((), ())
+                finished = (self._memory.gates_passed > 0
+                            and inp.t_s - self._memory.last_event_s >= self._pc.finish_timeout_s)
+                status = PlannerStatus.FINISHED if finished else PlannerStatus.NO_GATE_VISIBLE
+                raw = self._tracker.hold_heading(predicted, speed)
+            else:
+                obstacles = self._memory.obstacles()
+                key = (tuple(g.gate_id for g in upcoming), tuple(d.obstacle_id for d in obstacles))
+                plan = self._plan
+                if (plan is None or key != self._plan_key or inp.t_s - self._plan_t_s >= self._pc.replan_period_s
+                        or predicted.x_m >= plan.x_end_m):
+                    windows = passage_windows(upcoming, self._memory.previous_reference_w_m,
+                                              self._pc.passage_margin_m, self._pc.window_margin_m,
+                                              self._pc.lookahead_gates)
+                    self._replan(inp.t_s, predicted, speed, kappa_pred, windows, obstacles)
+                    self._plan_key = key
+                plan = self._plan
+                assert plan is not None
+                raw = self._tracker.follow(plan, predicted, speed)
+                status = (PlannerStatus.AVOIDING_OBSTACLE if plan.status is not LineStatus.CLEAR
+                          else PlannerStatus.TRACKING_GATE)
+        limits = self._bounds.at_speed(self._speed_mps)
+        bound = limits.target_bound_1pm
+        target = bound if raw > bound else (-bound if raw < -bound else raw)
+        sm = self._smoother.step(target)
+        self._kappa_achieved_1pm = lagged_curvature_1pm(self._kappa_achieved_1pm, sm.kappa_1pm,
+                                                        self._pc.tracking.curvature_lag_s, self._dt_s)
+        if not sm.ok:
+            status = PlannerStatus.SMOOTHER_ERROR
+        check = (LimitCheck.WITHIN_LIMITS if abs(sm.kappa_1pm) <= limits.kappa_max_1pm * (1.0 + LIMIT_TOLERANCE)
+                 else LimitCheck.ABOVE_CURVATURE_BOUND)
+        passages = self._passages
+        return PlannerOutput(
+            t_s=inp.t_s, status=status, kappa_cmd_1pm=sm.kappa_1pm, kappa_rate_1pmps=sm.rate_1pmps,
+            kappa_accel_1pmps2=sm.accel_1pmps2, kappa_jerk_1pmps3=sm.jerk_1pmps3, kappa_raw_1pm=raw,
+            kappa_target_1pm=target, target_gate_id=self._target_gate_id if passages else NO_GATE_ID,
+            passages=passages, obstacle_clearance_m=self._clearance_now_m(pose) if valid else math.nan,
+            plan_clearance_m=self._plan_clearance_m(), limits=limits, limit_check=check, ruckig_result=sm.result,
+            gates_passed=self._memory.gates_passed)
+
+    # ------------------------------------------------------------------ helpers
+
+    def _replan(self, t_s: float, predicted: Pose2D, speed_mps: float, kappa_1pm: float, windows: list[PassageWindow],
+                obstacles: list[Disc]) -> None:
+        """Plan the line from the predicted pose (``kappa_1pm``: the curvature the skis carve then)."""
+        pc = self._pc
+        x_end = windows[-1].x_m + pc.horizon_extension_m
+        keepouts = [KeepOut(d.obstacle_id, d.center_w_m, d.radius_m + self._grow_m) for d in obstacles]
+        keepouts = [k for k in keepouts if k.center_w_m[0] + k.radius_m >= predicted.x_m
+                    and k.center_w_m[0] - k.radius_m <= predicted.x_m + pc.max_horizon_m]
+        start = LineStart(predicted.x_m, predicted.y_m, predicted.heading_rad, kappa_1pm)
+        reach = pc.reach_bound_fraction * self._bounds.at_speed(speed_mps).target_bound_1pm
+        expected = self._bounds.along_line(predicted.x_m, speed_mps, self._speed_rate_mps2, pc.line_bound_fraction)
+        line = plan_line(start, windows, keepouts, x_end, self._settings, expected, reach, self._sides)
+        known = {d.obstacle_id for d in obstacles}
+        self._sides = {k: v for k, v in {**self._sides, **line.sides}.items() if k in known}
+        self._plan = line
+        self._plan_t_s = t_s
+        self._keepouts = tuple(keepouts)
+        self._target_gate_id = next((w.gate_id for w in windows if w.gate_id != line.dropped_gate_id), NO_GATE_ID)
+        self._passages = tuple(Passage(w.gate_id, w.turning_pole, w.pole_w_m, w.passage_w_m, (w.lo_y_m, w.hi_y_m),
+                                       (w.x_m, line.y_at(w.x_m))) for w in windows)
+
+    def _update_speed_rate(self, t_s: float, speed_mps: float) -> None:
+        if self._last_speed is not None and t_s > self._last_speed[0]:
+            dt = t_s - self._last_speed[0]
+            rate = (speed_mps - self._last_speed[1]) / dt
+            alpha = dt / (self._pc.speed_rate_filter_s + dt)
+            self._speed_rate_mps2 += alpha * (rate - self._speed_rate_mps2)
+        self._last_speed = (t_s, speed_mps)
+
+    def _clearance_now_m(self, pose: Pose2D) -> float:
+        best = math.inf
+        for d in self._memory.obstacles():
+            c = math.hypot(pose.x_m - d.center_w_m[0], pose.y_m - d.center_w_m[1]) - d.radius_m - self._half_width_m
+            best = min(best, c)
+        return best
+
+    def _plan_clearance_m(self) -> float:
+        if self._plan is None or not self._keepouts:
+            return math.inf
+        return self._plan.min_keepout_margin_m + self._pc.obstacle_margin_m

@@ -1,0 +1,196 @@
+"""The planned line (planning/line.py): gate windows, look-ahead, keep-out discs, reach.
+
+Clearances are recomputed here from the polyline's nodes with an independent point-to-segment distance; the
+gate crossings with numpy's interpolation of the nodes; turning is read from the sign of the line's
+curvature before each gate (turning around a right pole is a right turn, kappa < 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from autoski.config import Config
+from perception.messages import PoleSide
+from planning.limits import CurvatureBounds
+from planning.line import KeepOut, LineSettings, LineStart, LineStatus, PlannedLine, node_radius_m, plan_line
+from planning.passages import GateGeometry, PassageWindow, passage_windows
+from sim.course import generate_course
+
+CFG = Config()
+PC = CFG.planner
+SETTINGS = LineSettings.from_config(PC)
+BOUNDS = CurvatureBounds.from_config(CFG)
+GROW_M = 0.5 * (0.30 + 0.067) + PC.obstacle_margin_m
+
+
+def segment_distance(p: np.ndarray, q: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from point c to the segments p[i] -> q[i] (arrays of shape (n, 2))."""
+    d = q - p
+    t = np.clip(np.einsum("ij,ij->i", c - p, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p + t[:, None] * d - c, axis=1)
+
+
+def min_distance(line: PlannedLine, center: tuple[float, float]) -> float:
+    pts = np.column_stack([line.xs(), line.y_m])
+    return float(segment_distance(pts[:-1], pts[1:], np.array(center)).min())
+
+
+def plan(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], speed: float = 4.0,
+         sides: dict[int, int] | None = None) -> PlannedLine:
+    return plan_line(start, windows, keepouts, windows[-1].x_m + PC.horizon_extension_m, SETTINGS,
+                     BOUNDS.along_line(start.x_m, speed, 0.0, PC.line_bound_fraction),
+                     BOUNDS.at_speed(speed).target_bound_1pm, sides)
+
+
+def course_windows(seed: int, k: int) -> tuple[list[GateGeometry], list[PassageWindow], LineStart]:
+    """Windows of gates k, k+1 of a generated course and a start 2 m past gate k-1's passage point."""
+    c = generate_course(seed)
+    gs = [GateGeometry(i, (g.x_m, g.y_m), g.width_m) for i, g in enumerate(c.gates)]
+    before = gs[k - 2].center_w_m if k >= 2 else (c.start.x_m, c.start.y_m)
+    prev = passage_windows(gs[k - 1:k + 1], before, PC.passage_margin_m, PC.window_margin_m, 1)[0]
+    ws = passage_windows(gs[k:k + 3], gs[k - 1].center_w_m, PC.passage_margin_m, PC.window_margin_m, 2)
+    return gs, ws, LineStart(gs[k - 1].center_w_m[0] + 2.0, prev.passage_w_m[1], 0.0, 0.0)
+
+
+# ------------------------------------------------------------------------------ keep-out geometry
+
+
+def test_node_radius_keeps_every_segment_out_of_the_disc() -> None:
+    """Brute force of the lemma behind ``node_radius_m``: 200000 random segments of extent h whose ends obey
+    the node bounds never come closer than R to the centre."""
+    rng = np.random.default_rng(7)
+    worst = math.inf
+    for r in (0.4, 0.8, 1.1):
+        for h in (0.25, 0.5, 1.0):
+            rn = node_radius_m(r, h)
+            x1 = rng.uniform(-rn - h, rn, 40000)
+            x2 = x1 + h
+            ends = []
+            for x in (x1, x2):
+                floor = np.where(np.abs(x) < rn, np.sqrt(np.maximum(rn * rn - x * x, 0.0)), 0.0)
+                ends.append(floor + rng.exponential(0.05, x.shape) * (rng.random(x.shape) < 0.5))
+            inside = (np.abs(x1) < rn + h) | (np.abs(x2) < rn + h)
+            p = np.column_stack([x1, ends[0]])[inside]
+            q = np.column_stack([x2, ends[1]])[inside]
+            d = segment_distance(p, q, np.zeros(2))
+            worst = min(worst, float((d - r).min()))
+            assert d.min() >= r - 1e-12
+    assert worst < 0.01  # the bound is tight: some segment grazes the disc
+
+
+# ------------------------------------------------------------------------------ gates and look-ahead
+
+
+@pytest.mark.parametrize("seed", range(0, 30, 3))
+def test_line_crosses_each_gate_inside_its_window_and_turns_before_it(seed: int) -> None:
+    turn_lead = []
+    for k in range(1, 6):
+        gs, ws, start = course_windows(seed, k)
+        line = plan(start, ws, [])
+        assert line.status is LineStatus.CLEAR
+        xs, ys = line.xs(), np.asarray(line.y_m)
+        for w, g in zip(ws, gs[k:]):
+            y = float(np.interp(w.x_m, xs, ys))
+            assert w.lo_y_m - 1e-9 <= y <= w.hi_y_m + 1e-9
+            left, right = g.center_w_m[1] + 0.5 * g.width_m, g.center_w_m[1] - 0.5 * g.width_m
+            assert min(left - y, y - right) >= PC.window_margin_m - 1e-9
+        w = ws[0]
+        sign = -1.0 if w.turning_pole is PoleSide.RIGHT else 1.0
+        kappa = np.asarray(line.kappa_1pm)
+        before = np.flatnonzero(xs <= w.x_m)[::-1]
+        lead = 0.0
+        for j in before:
+            if sign * kappa[j] <= 0.0:
+                break
+            lead = w.x_m - xs[j]
+        turn_lead.append(lead)
+    # look-ahead: the turn around the pole starts metres before the gate (measured 4.1-7.5 m on seeds 0-29)
+    assert min(turn_lead) >= 3.0, turn_lead
+
+
+def test_two_gate_lookahead_sets_the_line_up() -> None:
+    # the same first gate, with and without the second gate in view: the line heads for the second gate
+    _gs, ws, start = course_windows(4, 2)
+    one = plan(start, ws[:1], [])
+    two = plan(start, ws, [])
+    toward = math.copysign(1.0, ws[1].passage_w_m[1] - ws[0].passage_w_m[1])
+    assert toward * two.slope_at(ws[0].x_m) > toward * one.slope_at(ws[0].x_m)
+
+
+# ------------------------------------------------------------------------------ obstacles
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 29), k=st.integers(1, 5), u=st.floats(0.3, 0.75), dy=st.floats(-1.2, 1.2),
+       radius=st.floats(0.3, 0.6), heading_deg=st.floats(-8.0, 8.0), second=st.booleans())
+def test_the_line_never_enters_a_grown_disc(seed: int, k: int, u: float, dy: float, radius: float,
+                                            heading_deg: float, second: bool) -> None:
+    _gs, ws, start = course_windows(seed, k)
+    start = LineStart(start.x_m, start.y_m, math.radians(heading_deg), 0.0)
+    clear = plan(start, ws, [])
+    # an obstacle beside the unobstructed line between the two gates (like the course generator's)
+    ox = ws[0].x_m + u * (ws[1].x_m - ws[0].x_m)
+    keepouts = [KeepOut(0, (ox, clear.y_at(ox) + dy), radius + GROW_M)]
+    if second:  # and one between the start and the first gate
+        ox2 = start.x_m + 0.6 * (ws[0].x_m - start.x_m)
+        keepouts.append(KeepOut(1, (ox2, clear.y_at(ox2) - 0.5 * dy), radius + GROW_M))
+    line = plan(start, ws, keepouts)
+    assert line.status is not LineStatus.OBSTACLE_TOO_CLOSE
+    for d in keepouts:
+        assert min_distance(line, d.center_w_m) >= d.radius_m - 1e-9
+        if min_distance(clear, d.center_w_m) < d.radius_m:  # a disc on the unobstructed line: a side was chosen
+            assert line.sides[d.obstacle_id] in (-1, 1)
+    assert line.min_keepout_margin_m >= -1e-9
+    xs, ys = line.xs(), np.asarray(line.y_m)
+    for w in ws:  # the gates are still made
+        assert w.lo_y_m - 1e-9 <= float(np.interp(w.x_m, xs, ys)) <= w.hi_y_m + 1e-9
+
+
+def test_obstacle_on_the_line_bends_it_and_sides_stick() -> None:
+    _gs, ws, start = course_windows(1, 2)
+    clear = plan(start, ws, [])
+    ox = 0.5 * (ws[0].x_m + ws[1].x_m)
+    disc = KeepOut(5, (ox, clear.y_at(ox)), 0.5 + GROW_M)
+    line = plan(start, ws, [disc])
+    assert line.status is LineStatus.BENT_BY_OBSTACLE
+    side = line.sides[5]
+    assert side * (line.y_at(ox) - disc.center_w_m[1]) >= disc.radius_m - 1e-9
+    # a disc exactly on the line: both sides cost about the same, the previous choice is kept either way
+    for prev in (-1, 1):
+        assert plan(start, ws, [disc], sides={5: prev}).sides[5] == prev
+
+
+def test_far_obstacles_do_not_bend_the_line() -> None:
+    _gs, ws, start = course_windows(2, 2)
+    clear = plan(start, ws, [])
+    ox = 0.5 * (ws[0].x_m + ws[1].x_m)
+    line = plan(start, ws, [KeepOut(0, (ox, clear.y_at(ox) + 3.0), 0.9)])
+    assert line.status is LineStatus.CLEAR
+    assert line.y_m == pytest.approx(clear.y_m, abs=1e-9)
+    assert line.min_keepout_margin_m > 1.0
+
+
+# ------------------------------------------------------------------------------ reach
+
+
+def test_gate_out_of_reach_is_given_up_for_the_next() -> None:
+    # 4 m before a gate whose window starts 2.8 m to the left: at 6 m/s (kappa <= 0.07 1/m) the skis can move
+    # the line at most 0.07 * 4^2 / 2 = 0.56 m sideways there
+    g0 = GateGeometry(0, (30.0, 4.5), 4.0)
+    g1 = GateGeometry(1, (45.0, -1.8), 4.0)
+    ws = passage_windows([g0, g1], (10.0, 0.0), PC.passage_margin_m, PC.window_margin_m, 2)
+    assert ws[0].lo_y_m == pytest.approx(2.8)
+    line = plan(LineStart(26.0, 0.0, 0.0, 0.0), ws, [], speed=6.0)
+    assert line.dropped_gate_id == 0
+    xs, ys = line.xs(), np.asarray(line.y_m)
+    assert ws[1].lo_y_m - 1e-9 <= float(np.interp(45.0, xs, ys)) <= ws[1].hi_y_m + 1e-9
+    assert np.abs(line.kappa_1pm).max() <= 1.5 * BOUNDS.at_speed(6.0).target_bound_1pm
+    # alone (no next gate) the gate is not dropped: flagged out of reach, the line still heads for it
+    alone = plan(LineStart(26.0, 0.0, 0.0, 0.0), ws[:1], [], speed=6.0)
+    assert alone.dropped_gate_id == -1 and 0 in alone.unreachable_gate_ids
+    assert alone.y_at(30.0) >= 0.5 * BOUNDS.at_speed(6.0).target_bound_1pm * 4.0**2 - 1e-9
