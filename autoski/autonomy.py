@@ -8,10 +8,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from autoski.config import Config
+from autoski.perception_pipeline import PerceptionPipeline
 from autoski.runner import DriverInfo
 from control.controller import StabilityController
 from control.messages import ControllerInput, ControllerOutput
+from perception.messages import PerceptionSource, Pose2D, TrackList
+from planning.messages import PlannerInput, PlannerOutput
+from planning.planner import Planner
 from sim.course import Course
 from sim.messages import JointCommand, Observation, StepResult
 
@@ -61,3 +67,53 @@ class SineCurvature:
 
     def summary(self) -> dict[str, Any]:
         return {"mode": "none"}
+
+
+class Autonomy:
+    """The closed loop's brain: perception (vision or oracle) at the camera rate, the planner and the
+    stability controller every control tick. One instance per episode (``reset`` builds the parts)."""
+
+    def __init__(self) -> None:
+        self._planner: Planner | None = None
+        self._controller: StabilityController | None = None
+        self._perception: PerceptionPipeline | None = None
+        self.tracks = TrackList(t_s=0.0, source=PerceptionSource.ORACLE, tracks=())
+        self.last_plan: PlannerOutput | None = None
+        self.passage_points: dict[int, tuple[float, float]] = {}
+        self._frames_every = 10
+        self._tick = 0
+
+    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
+        self._planner = Planner(config)
+        self._controller = StabilityController(config)
+        self._perception = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
+        self.tracks = self._perception.empty()
+        self.passage_points = {}
+        self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
+        self._tick = 0
+
+    @property
+    def perception(self) -> PerceptionPipeline:
+        assert self._perception is not None
+        return self._perception
+
+    def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
+        assert self._planner is not None and self._controller is not None and self._perception is not None
+        obs = result.observation
+        odo = Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
+        oracle_due = self._perception.mode == "oracle" and self._tick % self._frames_every == 0
+        self._tick += 1
+        if obs.frame is not None or oracle_due:
+            self.tracks = self._perception.update(result, odo)
+        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
+                                               tracks=self.tracks))
+        self.last_plan = plan
+        for p in plan.passages:
+            self.passage_points[p.gate_id] = p.passage_w_m
+        kappa = plan.kappa_cmd_1pm
+        out = self._controller.step(controller_input(obs, kappa))
+        return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
+                                                tracks_confirmed=len(self.tracks.confirmed()))
+
+    def summary(self) -> dict[str, Any]:
+        return self.perception.summary() if self._perception is not None else {"mode": "none"}

@@ -96,7 +96,7 @@ def _kappa_sine(text: str) -> tuple[float, float]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from autoski.autonomy import SineCurvature
+    from autoski.autonomy import Autonomy, SineCurvature
     from autoski.openloop import ConstantEdging
     from autoski.rundir import prepare_out_dir, write_run
     from autoski.runner import Driver, run_episode
@@ -105,10 +105,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     config = _config_arg(args)
     course = _course_arg(args)
     assert isinstance(course, Course)
-    if not args.open_loop:
-        _fail("closed-loop autonomy is not part of this version yet; use --open-loop")
     driver: Driver
-    if args.kappa_sine is not None:
+    passage_points: list[tuple[float, float]] = []
+    autonomy: Autonomy | None = None
+    if not args.open_loop:
+        if args.kappa_sine is not None or args.edging_deg != 0.0:
+            _fail("--kappa-sine and --edging-deg need --open-loop")
+        autonomy = Autonomy()
+        driver = autonomy
+        label = f"{config.perception.mode} perception, torso {config.controller.torso}"
+    elif args.kappa_sine is not None:
         amp, period = _kappa_sine(args.kappa_sine)
         driver = SineCurvature(amp, period)
         label = f"open loop, kappa {amp:g} sin(2 pi t / {period:g} s), torso {config.controller.torso}"
@@ -122,8 +128,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         label = f"open loop, edging {edging:g} deg"
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
-    result = run_episode(course, config, config.run.seed, driver, render=False, progress=sys.stderr.isatty())
-    write_run(out, course, config, result, label=label)
+    render = not args.open_loop and config.perception.mode == "vision"
+    result = run_episode(course, config, config.run.seed, driver, render=render, progress=sys.stderr.isatty())
+    if autonomy is not None:
+        passage_points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
+    write_run(out, course, config, result, label=label, passage_points=passage_points)
     _print_summary(result.metrics, out)
     return 0
 
@@ -214,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--config", metavar="FILE", help="config file (config.yaml); defaults otherwise")
     run.add_argument("--out", metavar="DIR", help="run directory (default runs/<time>-<course>)")
     run.add_argument("--force", action="store_true", help="overwrite the run files in an existing --out")
-    run.add_argument("--open-loop", action="store_true", help="no autonomy: hold a constant edging")
+    run.add_argument("--open-loop", action="store_true",
+                     help="no perception or planner: a constant edging, or --kappa-sine through the controller")
     run.add_argument("--edging-deg", type=float, default=0.0, metavar="X",
                      help="open loop: edging angle held, positive turns left (default 0: straight)")
     run.add_argument("--kappa-sine", metavar="AMP_1PM:PERIOD_S",
