@@ -1,0 +1,224 @@
+"""Detector on synthetic slalom frames: precision/recall, ground-position error, robustness, distractors."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+import synth
+
+from autoski.config import Config, DetectorConfig
+from perception.camera import PinholeCamera
+from perception.detector import GateDetector
+from perception.messages import Detections, GateColor, GateExtent, ObstacleKind, PoleSide, Pose2D
+from perception.metrics import (
+    DetectionSummary,
+    MatchCriteria,
+    ObstacleTruth,
+    score_gate_frame,
+    score_obstacle_frame,
+    summarize,
+)
+
+CFG = Config()
+CAM = PinholeCamera.from_config(CFG.camera)
+DET = GateDetector(CAM, CFG.perception.gate, CFG.perception.detector)
+CRIT = MatchCriteria(max_range_m=20.0)
+STEP_M = 0.7
+X_END_M = 130.0
+
+Frame = tuple[np.ndarray, synth.FrameTruth, Detections, Pose2D]
+
+
+def _run(scene: synth.Scene, degradation: Callable[[np.random.Generator], synth.Degradation],
+         seed: int) -> list[Frame]:
+    rng = np.random.default_rng(seed)
+    line = synth.slalom_line(scene)
+    out = []
+    for x in np.arange(0.0, X_END_M, STEP_M):
+        skier, cam = synth.skier_at(line, float(x))
+        img, truth = synth.render(CAM, cam, skier, scene, degradation(rng), rng)
+        out.append((img, truth, DET.detect(img, cam, float(x)), skier))
+    return out
+
+
+def _summary(frames: list[Frame], error_range_m: float = 15.0) -> DetectionSummary:
+    return summarize((score_gate_frame(d.gates, t.gates, CRIT) for _, t, d, _ in frames), error_range_m)
+
+
+@pytest.fixture(scope="module")
+def clean() -> list[Frame]:
+    return _run(synth.slalom_scene(n_gates=10), lambda rng: synth.Degradation(), 0)
+
+
+@pytest.fixture(scope="module")
+def degraded() -> list[Frame]:
+    def deg(rng: np.random.Generator) -> synth.Degradation:
+        return synth.Degradation(noise_sigma=8 / 255, exposure=float(rng.choice([0.7, 1.3])), blur_sigma_px=1.0)
+
+    return _run(synth.slalom_scene(n_gates=10), deg, 1)
+
+
+@pytest.fixture(scope="module")
+def cluttered() -> tuple[synth.Scene, list[Frame]]:
+    scene = synth.slalom_scene(n_gates=10, n_distractors=12, n_obstacles=10, rng=np.random.default_rng(5))
+    return scene, _run(scene, lambda rng: synth.Degradation(noise_sigma=4 / 255), 2)
+
+
+def test_precision_recall_clean(clean: list[Frame]) -> None:
+    s = _summary(clean)
+    print(s)
+    assert s.true_positives > 100  # every gate scored in many frames
+    assert s.precision >= 0.97
+    assert s.recall >= 0.95
+
+
+def test_ground_position_error_within_15_m(clean: list[Frame]) -> None:
+    s = _summary(clean, 15.0)
+    assert s.median_pole_error_m <= 0.25
+    assert s.median_center_error_m <= 0.25
+    assert s.p90_pole_error_m <= 0.6
+
+
+def test_noise_exposure_blur_cost_little_f1(clean: list[Frame], degraded: list[Frame]) -> None:
+    a, b = _summary(clean), _summary(degraded)
+    print(a, b, sep="\n")
+    assert b.f1 >= a.f1 - 0.05
+    assert b.median_pole_error_m <= 0.35
+
+
+def test_distractors_are_not_gates(cluttered: tuple[synth.Scene, list[Frame]]) -> None:
+    scene, frames = cluttered
+    near = 0
+    visible = 0
+    for _, _, det, skier in frames:
+        for dist in scene.distractors:
+            ds = skier.to_skier((dist.x_m, dist.y_m))
+            if 2.0 < ds[0] < 20.0 and abs(math.atan2(ds[1], ds[0])) < math.radians(30):
+                visible += 1
+            for g in det.gates:
+                pts = [p.ground_s_m for p in g.poles] + [g.center_s_m]
+                if any(math.dist(p, ds) < 1.5 for p in pts):
+                    near += 1
+    assert visible > 30  # the distractors were in view
+    assert near == 0
+    s = _summary(frames)
+    assert s.precision >= 0.97 and s.recall >= 0.95
+
+
+def test_obstacles_detected_by_appearance() -> None:
+    scene = synth.slalom_scene(n_gates=6, n_obstacles=12, n_distractors=6, rng=np.random.default_rng(7),
+                               obstacle_y_m=(1.5, 4.0))
+    frames = _run(scene, lambda rng: synth.Degradation(noise_sigma=4 / 255), 3)[::2]
+    crit = MatchCriteria(max_range_m=15.0, base_distance_m=1.0, relative_distance=0.1)
+    tp = fp = fn = 0
+    errs: list[float] = []
+    for _, truth, det, _ in frames:
+        rocks_trees = [o for o in truth.obstacles if o.range_m > 3.0]
+        r = score_obstacle_frame(det.obstacles, [ObstacleTruth(o.obstacle_id, o.kind, o.center_s_m, o.radius_m,
+                                                               o.in_view) for o in rocks_trees], crit)
+        tp, fp, fn = tp + r.true_positives, fp + r.false_positives, fn + r.false_negatives
+        errs.extend(r.center_errors_m)
+    print(tp, fp, fn, np.median(errs))
+    assert tp > 30
+    assert tp / (tp + fn) >= 0.8
+    assert tp / (tp + fp) >= 0.8
+    assert float(np.median(errs)) <= 0.5
+
+
+def test_partial_occlusion_keeps_the_gate() -> None:
+    """A grey patch over the inner 40 % of one panel: the gate is still found, its poles within 0.5 m."""
+    found = 0
+    for d in (6.0, 9.0, 12.0, 15.0):
+        scene = synth.Scene((synth.Gate(d, 0.3, 4.0, GateColor.RED),))
+        cam = synth.camera_pose(0.0)
+        _, truth = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+        u0, v0, u1, v1 = truth.panel_boxes_px[0][1]  # the right pole's panel; its inner edge is on the left
+        occ = (int(u0), int(v0) - 2, int(u0 + 0.4 * (u1 - u0)), int(v1) + 2)
+        img, _ = synth.render(CAM, cam, Pose2D(0, 0, 0), scene, synth.Degradation(occluders_px=(occ,)))
+        det = DET.detect(img, cam, 0.0)
+        g = truth.gates[0]
+        for gd in det.gates:
+            for p in gd.poles:
+                want = g.left_pole_s_m if p.side is PoleSide.LEFT else g.right_pole_s_m
+                if p.side is not PoleSide.UNKNOWN:
+                    assert math.dist(p.ground_s_m, want) < 0.5
+        found += bool(det.gates)
+    assert found == 4
+
+
+def test_gate_cut_by_the_image_border_gives_its_visible_pole_only() -> None:
+    """A gate whose left panel is outside the image: only the right pole, on the right side (or unknown)."""
+    for d, y in ((8.0, 5.4), (12.0, 7.6)):
+        scene = synth.Scene((synth.Gate(d, y, 4.0, GateColor.BLUE),))
+        cam = synth.camera_pose(0.0)
+        img, truth = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+        g = truth.gates[0]
+        assert not g.fully_in_view
+        det = DET.detect(img, cam, 0.0)
+        assert det.gates, "the visible panel is reported"
+        for gd in det.gates:
+            assert gd.extent is not GateExtent.BOTH_POLES
+            p = gd.poles[0]
+            assert p.side is not PoleSide.LEFT
+            ref = g.right_pole_s_m if p.side is PoleSide.RIGHT else (g.right_pole_s_m[0], g.right_pole_s_m[1] + 0.25)
+            assert math.dist(p.ground_s_m, ref) < 0.6
+
+
+def test_trunk_roll_is_handled() -> None:
+    """Leaning the trunk 30 deg rolls the image; the gate ahead is found at the same place."""
+    scene = synth.Scene((synth.Gate(10.0, 0.0, 4.0, GateColor.RED),))
+    for lean in (-0.52, 0.52):
+        cam = synth.camera_pose(lean)
+        img, truth = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+        det = DET.detect(img, cam, 0.0)
+        both = [g for g in det.gates if g.extent is GateExtent.BOTH_POLES]
+        assert len(both) == 1
+        assert math.dist(both[0].center_s_m, truth.gates[0].center_s_m) < 0.45  # 4.5 % of the range
+        assert abs(both[0].width_m - 4.0) < 0.3
+
+
+def test_bgr_input_order_and_bad_input() -> None:
+    scene = synth.Scene((synth.Gate(10.0, 0.0, 4.0, GateColor.BLUE),))
+    cam = synth.camera_pose(0.0)
+    img, _ = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+    bgr = GateDetector(CAM, CFG.perception.gate, DetectorConfig(input_order="bgr"))
+    a = DET.detect(img, cam, 0.0).gates
+    b = bgr.detect(np.ascontiguousarray(img[:, :, ::-1]), cam, 0.0).gates
+    assert len(a) == len(b) == 1 and a[0].color is b[0].color is GateColor.BLUE
+    assert math.dist(a[0].center_s_m, b[0].center_s_m) < 1e-9
+    with pytest.raises(ValueError):
+        DET.detect(img[:, :, 0], cam, 0.0)
+    with pytest.raises(ValueError):
+        DET.detect(img[:100], cam, 0.0)
+
+
+def test_empty_scene_detects_nothing() -> None:
+    cam = synth.camera_pose(0.0)
+    img, _ = synth.render(CAM, cam, Pose2D(0, 0, 0), synth.Scene(()), synth.Degradation(noise_sigma=8 / 255),
+                          np.random.default_rng(3))
+    det = DET.detect(img, cam, 1.5)
+    assert det.gates == () and det.obstacles == () and det.t_s == 1.5
+
+
+def test_covariance_grows_with_range(clean: list[Frame]) -> None:
+    pairs = [(p.range_m, math.sqrt(p.cov_s_m2[0][0] + p.cov_s_m2[1][1]))
+             for _, _, d, _ in clean for g in d.gates for p in g.poles]
+    near = [s for r, s in pairs if r < 8.0]
+    far = [s for r, s in pairs if r > 16.0]
+    assert near and far and np.median(far) > 2.0 * np.median(near)
+
+
+def test_rock_kind() -> None:
+    scene = synth.Scene((), obstacles=(synth.Obstacle(9.0, 1.0, 0.6, ObstacleKind.ROCK),
+                                       synth.Obstacle(12.0, -3.0, 0.5, ObstacleKind.TREE)))
+    cam = synth.camera_pose(0.0)
+    img, _ = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+    det = DET.detect(img, cam, 0.0)
+    got = sorted(det.obstacles, key=lambda o: o.kind.value)
+    assert [o.kind for o in got] == [ObstacleKind.ROCK, ObstacleKind.TREE]
+    # measured at half resolution: a pixel at the foot is ~0.3 m of range at 10 m
+    assert math.dist(got[0].ground_s_m, (9.0, 1.0)) < 0.8 and math.dist(got[1].ground_s_m, (12.0, -3.0)) < 1.0
+    assert 0.3 < got[0].radius_m < 0.9
