@@ -19,6 +19,10 @@ from autoski.config import Config, ConfigError, config_reference, load_config, r
 
 EXIT_BAD_INPUT = 2
 
+# command groups that live in their own modules; each has register(subparsers, parser_class), and the
+# function it sets as ``func`` takes the parsed args and returns the exit code (ConfigError -> exit 2)
+_COMMAND_MODULES: tuple[str, ...] = ()
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
@@ -263,6 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--out", required=True, metavar="PNG")
     show.add_argument("--force", action="store_true")
     show.set_defaults(func=cmd_course_show)
+
+    for module in _COMMAND_MODULES:
+        import importlib
+
+        importlib.import_module(module).register(sub, _Parser)
 
     cfg = sub.add_parser("config", help="inspect the configuration")
     cfgsub = cfg.add_subparsers(dest="config_command", required=True, parser_class=_Parser)
