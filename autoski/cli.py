@@ -11,7 +11,7 @@ import argparse
 import datetime as _dt
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -103,8 +103,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from autoski.autonomy import Autonomy, SineCurvature
     from autoski.openloop import ConstantEdging
     from autoski.rundir import prepare_out_dir, write_run
-    from autoski.runner import Driver, run_episode
+    from autoski.runner import Driver, DriverInfo, run_episode
     from sim.course import Course
+    from sim.messages import StepResult
 
     config = _config_arg(args)
     course = _course_arg(args)
@@ -132,8 +133,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         label = f"open loop, edging {edging:g} deg"
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
-    render = not args.open_loop and config.perception.mode == "vision"
-    result = run_episode(course, config, config.run.seed, driver, render=render, progress=sys.stderr.isatty())
+    hooks: list[Callable[[StepResult, DriverInfo], None]] = []
+    closers: list[Callable[[], None]] = []
+    if args.video:
+        from autoski.video import CameraRecorder
+
+        recorder = CameraRecorder(out / "camera.mp4", config, autonomy)
+        hooks.append(recorder)
+        closers.append(recorder.close)
+    if args.udp:
+        from autoski.telemetry import TelemetryHook, parse_address
+
+        try:
+            address = parse_address(args.udp)
+        except ValueError as exc:
+            raise ConfigError("--udp", "--udp", str(exc)) from None
+        telemetry = TelemetryHook(address, every=config.sim.control_hz // config.camera.hz)
+        hooks.append(telemetry)
+        closers.append(telemetry.close)
+
+    def on_tick(result: StepResult, info: DriverInfo) -> None:
+        for hook in hooks:
+            hook(result, info)
+
+    render = args.video or (not args.open_loop and config.perception.mode == "vision")
+    try:
+        result = run_episode(course, config, config.run.seed, driver, render=render, progress=sys.stderr.isatty(),
+                             on_tick=on_tick if hooks else None)
+    finally:
+        for close in closers:
+            close()
     if autonomy is not None:
         passage_points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
     write_run(out, course, config, result, label=label, passage_points=passage_points)
@@ -235,6 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="open loop through the stability controller: curvature AMP sin(2 pi t / PERIOD)")
     run.add_argument("--torso", choices=["locked", "controlled"], help="controller.torso")
     run.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode")
+    run.add_argument("--video", action="store_true", help="write camera.mp4 (trunk camera with detections, tracks)")
+    run.add_argument("--udp", metavar="HOST:PORT", help="stream telemetry at the camera rate (host 127.0.0.1 default)")
     run.set_defaults(func=cmd_run)
 
     frames = sub.add_parser("frames", help="saved-frame datasets")

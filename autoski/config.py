@@ -745,9 +745,12 @@ class ControllerConfig:
     leg_jerk_mps3: float = fld(1.0, lo=0.01, hi=1.0e4, unit="m/s^3", doc="leg reference jerk limit")
     trunk_speed_radps: float = fld(1.0, lo=0.01, hi=50.0, unit="rad/s",
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
-    trunk_accel_radps2: float = fld(2.0, lo=0.01, hi=1000.0, unit="rad/s^2",
+    trunk_accel_radps2: float = fld(3.0, lo=0.01, hi=1000.0, unit="rad/s^2",
                                     doc="trunk reference acceleration limit (its reaction moves the ZMP)")
-    trunk_jerk_radps3: float = fld(10.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
+    trunk_jerk_radps3: float = fld(30.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
+    trunk_preview_s: float = fld(0.5, lo=0.0, hi=5.0, unit="s",
+                                 doc="the trunk balances the state the legs reach this much later (their reference "
+                                     "at its rate, up to the target): about the trunk's own response time")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",
@@ -757,7 +760,7 @@ class ControllerConfig:
                                                 "tighter than commanded to balance the turn (0: least edging)")
     edge_contact_deg: float = fld(1.2, lo=0.01, hi=10.0, unit="deg",
                                   doc="edging over which a flat ski rolls onto its low edge (support region)")
-    edging_index_floor: float = fld(0.4, lo=-1.0, hi=0.99,
+    edging_index_floor: float = fld(0.25, lo=-1.0, hi=0.99,
                                     doc="standing-still stability index the edging target keeps at the "
                                         "current speed (inner side); -1 disables the cap")
     rate_filter_tau_s: float = fld(0.05, lo=0.0, hi=5.0, unit="s",

@@ -25,6 +25,7 @@ from __future__ import annotations
 import socket
 import struct
 from dataclasses import dataclass
+from typing import Any
 
 MAGIC = b"ASKI"
 VERSION = 1
@@ -92,3 +93,27 @@ class UdpTelemetry:
 
     def close(self) -> None:
         self.sock.close()
+
+
+class TelemetryHook:
+    """Runner hook: one packet per camera period (the truth pose, the IMU orientation, the joints)."""
+
+    def __init__(self, address: tuple[str, int], every: int = 10) -> None:
+        self.sender = UdpTelemetry(address)
+        self.every = every
+        self._tick = 0
+
+    def __call__(self, result: Any, info: Any) -> None:
+        due = self._tick % self.every == 0
+        self._tick += 1
+        if not due:
+            return
+        tr, ob = result.truth, result.observation
+        self.sender.send(TelemetryPacket(
+            sequence=self.sender.sequence, t_s=tr.t_s, position_w_m=(tr.x_m, tr.y_m, tr.z_m),
+            quaternion_xyzw=tuple(float(v) for v in ob.imu_quaternion_xyzw),  # type: ignore[arg-type]
+            leg_left_m=ob.leg_left_m, leg_right_m=ob.leg_right_m, trunk_rad=ob.trunk_rad, speed_mps=tr.speed_mps,
+            episode_over=result.status.value != "running"))
+
+    def close(self) -> None:
+        self.sender.close()

@@ -16,7 +16,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.messages import Detections, GateColor, TrackList
+from autoski.autonomy import Autonomy
+from autoski.config import Config
+from autoski.runner import DriverInfo
+from perception.camera import PinholeCamera
+from perception.messages import CameraPose, Detections, GateColor, Pose2D
+from sim.messages import StepResult
 
 BGR = {GateColor.RED: (40, 40, 230), GateColor.BLUE: (230, 80, 40)}
 SCALE = 2
@@ -75,11 +80,36 @@ class CameraVideo:
         self._writer.close()
 
 
-def track_pixels(tracks: TrackList, project: Any) -> list[tuple[int, float, float]]:
-    """(id, u, v) of confirmed tracks through ``project((x_w, y_w)) -> (u, v) | None``."""
-    out = []
-    for t in tracks.confirmed():
-        uv = project(t.center_w_m)
-        if uv is not None:
-            out.append((t.track_id, float(uv[0]), float(uv[1])))
-    return out
+class CameraRecorder:
+    """Runner hook: every camera frame of the episode, annotated with the autonomy's detections and tracks."""
+
+    def __init__(self, path: Path, config: Config, autonomy: Autonomy | None) -> None:
+        self.video = CameraVideo(path, fps=config.camera.hz)
+        self.camera = PinholeCamera.from_config(config.camera)
+        self.autonomy = autonomy
+
+    def __call__(self, result: StepResult, info: DriverInfo) -> None:
+        frame = result.observation.frame
+        if frame is None:
+            return
+        detections = None
+        pixels: list[tuple[int, float, float]] = []
+        if self.autonomy is not None:
+            pipeline = self.autonomy.perception
+            detections = pipeline.last_detections if pipeline.mode == "vision" else None
+            odo = result.observation.odometry
+            pose = Pose2D(odo.x_m, odo.y_m, odo.heading_rad)
+            cam = CameraPose(position_s_m=tuple(float(v) for v in frame.position_s),  # type: ignore[arg-type]
+                             rotation_s_c=tuple(tuple(float(v) for v in r) for r in frame.rotation_s))  # type: ignore[arg-type]
+            for t in self.autonomy.tracks.confirmed():
+                sx, sy = pose.to_skier(t.center_w_m)
+                uv, depth = self.camera.project(cam, np.array([[sx, sy, 0.0]]))
+                if depth[0] > 0.0:
+                    pixels.append((t.track_id, float(uv[0, 0]), float(uv[0, 1])))
+        tr = result.truth
+        status = (f"t {tr.t_s:5.1f} s  v {tr.speed_mps:4.1f} m/s  edging {math.degrees(tr.edging_rad):+5.1f} deg  "
+                  f"trunk {math.degrees(tr.trunk_rad):+5.1f} deg  {info.planner_status}")
+        self.video.add(annotate(frame.rgb, detections=detections, track_pixels=pixels, status=status))
+
+    def close(self) -> None:
+        self.video.close()
