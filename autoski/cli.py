@@ -170,6 +170,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    from autoski.paper import TORSO_MODES, run_paper
+    from autoski.rundir import prepare_out_dir
+    from sim.course import load_course
+
+    config = _config_arg(args)
+    course = load_course(Path(args.course))
+    out = Path(args.out)
+    prepare_out_dir(out, args.force)
+    comp = run_paper(course, config, out, progress=sys.stderr.isatty())
+    width = 40
+    print(f"{'':<{width}}  {'locked':>10}  {'controlled':>10}")
+    for key in ("min_stability_index", "outer_ski_min_load_fraction_first_turns", "gates_passed", "max_speed_mps",
+                "zmp_rms_error_m", "status"):
+        vals = comp[key]
+        print(f"{key:<{width}}  {vals[TORSO_MODES[0]]!s:>10}  {vals[TORSO_MODES[1]]!s:>10}")
+    print(f"{'max_track_deviation_m':<{width}}  {comp['max_track_deviation_m']!s:>10}")
+    print(f"results: {out}")
+    return 0
+
+
 def cmd_frames_record(args: argparse.Namespace) -> int:
     from autoski.frames import record_frames
     from autoski.openloop import ConstantEdging
@@ -267,6 +288,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--video", action="store_true", help="write camera.mp4 (trunk camera with detections, tracks)")
     run.add_argument("--udp", metavar="HOST:PORT", help="stream telemetry at the camera rate (host 127.0.0.1 default)")
     run.set_defaults(func=cmd_run)
+
+    paper = sub.add_parser("paper", help="the paper's experiment: locked vs controlled torso on its test course")
+    paper.add_argument("--course", default="courses/paper.yaml", metavar="FILE")
+    paper.add_argument("--config", metavar="FILE")
+    paper.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode (default vision)")
+    paper.add_argument("--out", required=True, metavar="DIR")
+    paper.add_argument("--force", action="store_true")
+    paper.set_defaults(func=cmd_paper)
 
     frames = sub.add_parser("frames", help="saved-frame datasets")
     fsub = frames.add_subparsers(dest="frames_command", required=True, parser_class=_Parser)
