@@ -16,7 +16,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/autoski run --open-loop --course courses/default.yaml --out $(RUN_DIR) --force
+	$(BIN)/autoski run --course courses/default.yaml --perception vision --video --out $(RUN_DIR) --force
 
 lint: $(STAMP)
 	$(BIN)/ruff check autoski sim perception planning control tests benchmarks

@@ -1,0 +1,86 @@
+"""Real-time factor of the whole closed loop (DESIGN.md section 7): vision (320x240 at 10 Hz) and oracle
+perception on the default course, and where the time goes (render, physics, detector, tracker,
+planner, controller). Prints one JSON object. Run on one core: ``taskset -c 0 python benchmarks/bench_loop.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from autoski.autonomy import Autonomy
+from autoski.config import Config, replace_path
+from autoski.runner import run_episode
+from control.controller import StabilityController
+from perception.detector import GateDetector
+from perception.tracker import GateTracker
+from planning.planner import Planner
+from sim.course import load_course
+from sim.dynamics import RobotDynamics
+from sim.scene import Scene
+
+COURSE = Path(__file__).resolve().parent.parent / "courses" / "default.yaml"
+
+
+def _timed(cls: type, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
+    original = getattr(cls, name)
+
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            spent[bucket] += time.perf_counter() - t0
+
+    setattr(cls, name, wrapper)
+    return lambda: setattr(cls, name, original)
+
+
+def measure(mode: str) -> dict[str, Any]:
+    config = replace_path(Config(), "perception.mode", mode)
+    course = load_course(COURSE)
+    spent: dict[str, float] = defaultdict(float)
+    undo = [
+        _timed(Scene, "render", "render", spent),
+        _timed(RobotDynamics, "step", "physics", spent),
+        _timed(GateDetector, "detect", "detector", spent),
+        _timed(GateTracker, "update", "tracker", spent),
+        _timed(Planner, "step", "planner", spent),
+        _timed(StabilityController, "step", "controller", spent),
+    ]
+    try:
+        t0 = time.perf_counter()
+        result = run_episode(course, config, 0, Autonomy(), render=mode == "vision")
+        wall = time.perf_counter() - t0
+    finally:
+        for u in undo:
+            u()
+    sim_s = result.metrics["sim_time_s"]
+    other = wall - sum(spent.values())
+    return {
+        "status": result.metrics["status"],
+        "gates_passed": result.metrics["gates_passed"],
+        "sim_time_s": sim_s,
+        "wall_time_s": round(wall, 3),
+        "real_time_factor": round(sim_s / wall, 2),
+        "ms_per_sim_second": {k: round(1000 * v / sim_s, 2) for k, v in sorted(spent.items())}
+        | {"other (sim bookkeeping, trace, interaction model)": round(1000 * other / sim_s, 2)},
+    }
+
+
+def main() -> None:
+    cv2.setNumThreads(1)
+    out = {"benchmark": "closed_loop", "course": str(COURSE.name),
+           "vision": measure("vision"), "oracle": measure("oracle"),
+           "targets": {"vision_real_time_factor": 10.0, "oracle_real_time_factor": 50.0}}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
