@@ -4,12 +4,12 @@ seed: 1
 slope:
   length_m: 173.0
   width_m: 40.0
-  angle_deg: 7.01
+  angle_deg: 6.81
   cross_angle_deg: 0.0
   profile:
-  - [0.0, 7.01]
-  - [60.5, 5.39]
-  - [173.0, 5.75]
+  - [0.0, 6.81]
+  - [60.5, 5.26]
+  - [173.0, 5.38]
   bumps: {amplitude_m: 0.022, wavelength_m: 8.0}
 start: {x_m: 5.0, y_m: 0.0, heading_deg: 0.0, speed_mps: 2.0}
 gates:

@@ -216,9 +216,10 @@ def _draw(rng: np.random.Generator, seed: int, spec: GeneratorSpec, name: str | 
     if len(px) >= 3 and _line_max_curvature(px, py) > 1.0 / spec.min_line_radius_m:
         return None
     # slope: steeper start to accelerate from the start speed, gentler below (speed about 5 m/s)
-    a0 = rng.uniform(max(spec.angle_deg[0], 6.5), spec.angle_deg[1])
-    a1 = rng.uniform(spec.angle_deg[0], min(spec.angle_deg[1], 6.5))
-    a2 = rng.uniform(spec.angle_deg[0], min(spec.angle_deg[1], 6.0))
+    # (with mu 0.07 and CdA 0.15 the straight-run terminal speed is about 6 m/s at 5 deg, 8 m/s at 6 deg)
+    a0 = rng.uniform(max(spec.angle_deg[0], 6.5), min(spec.angle_deg[1], 8.0))
+    a1 = rng.uniform(spec.angle_deg[0], min(spec.angle_deg[1], 6.0))
+    a2 = rng.uniform(spec.angle_deg[0], min(spec.angle_deg[1], 5.5))
     profile = ((0.0, round(a0, 2)), (round(0.35 * length, 1), round(a1, 2)), (float(length), round(a2, 2)))
     obstacles: list[Obstacle] = []
     tries = 0
