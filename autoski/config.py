@@ -433,9 +433,11 @@ class DetectorConfig:
     max_range_m: float = fld(30.0, lo=2.0, hi=200.0, unit="m", doc="farthest gate reported")
     min_fill: float = fld(0.6, lo=0.0, hi=1.0, doc="blob area over its fitted parallelogram (rectangularity)")
     min_aspect: float = fld(0.9, lo=0.1, hi=10.0, doc="panel height/width, lower bound")
-    max_aspect: float = fld(4.5, lo=0.5, hi=20.0, doc="panel height/width, upper bound")
-    range_consistency: float = fld(0.3, lo=0.05, hi=2.0,
-                                   doc="largest relative gap between the size and elevation ranges of a panel")
+    max_aspect: float = fld(2.8, lo=0.5, hi=20.0,
+                             doc="panel height/width, upper bound (1.5 seen face on; a pole fragment is thinner)")
+    range_consistency: float = fld(3.0, lo=0.5, hi=20.0, unit="sigma",
+                                   doc="largest gap between the height a panel's size range puts its centre at and "
+                                       "the panel-centre height, in sigmas (skier-like distractors)")
     max_dark_below: float = fld(0.5, lo=0.0, hi=1.0,
                                 doc="largest dark fraction right below a panel (skier-like distractors)")
     dark_value_max: float = fld(0.5, lo=0.05, hi=0.95, doc="HSV value (0..1) below which a pixel is dark")
@@ -447,7 +449,10 @@ class DetectorConfig:
     obstacle_height_m: float = fld(0.5, lo=0.05, hi=5.0, unit="m", doc="rock height assumed for plausibility")
     pixel_sigma_px: float = fld(0.35, lo=0.01, hi=5.0, unit="px", doc="edge/centroid localisation noise")
     height_sigma_m: float = fld(0.06, lo=0.0, hi=1.0, unit="m",
-                                doc="gate base off the local snow plane (bumps, slope change), 1 sigma")
+                                doc="gate base off the local snow plane (bumps, slope change), 1 sigma at zero range")
+    terrain_tilt_sigma_deg: float = fld(1.2, lo=0.0, hi=20.0, unit="deg",
+                                        doc="the snow between the skier and a gate off the local plane: the height "
+                                            "sigma grows by tan(this) per metre of range")
     lateral_sigma_m: float = fld(0.05, lo=0.0, hi=1.0, unit="m", doc="floor of the lateral position sigma")
 
 
@@ -747,10 +752,15 @@ class ControllerConfig:
                                    doc="slow torso motion (capped at robot.trunk_speed_limit_radps)")
     trunk_accel_radps2: float = fld(3.0, lo=0.01, hi=1000.0, unit="rad/s^2",
                                     doc="trunk reference acceleration limit (its reaction moves the ZMP)")
+    trunk_omega_radps: float = fld(4.0, lo=0.1, hi=100.0, unit="rad/s",
+                                   doc="the trunk reference follows its target as a critically damped second-order "
+                                       "system of this natural frequency (within the rate/accel/jerk limits)")
     trunk_jerk_radps3: float = fld(30.0, lo=0.01, hi=1.0e5, unit="rad/s^3", doc="trunk reference jerk limit")
-    trunk_preview_s: float = fld(0.5, lo=0.0, hi=5.0, unit="s",
+    trunk_preview_s: float = fld(0.7, lo=0.0, hi=5.0, unit="s",
                                  doc="the trunk balances the state the legs reach this much later (their reference "
                                      "at its rate, up to the target): about the trunk's own response time")
+    trunk_release_s: float = fld(1.0, lo=0.0, hi=10.0, unit="s",
+                                 doc="the fuzzy trunk authority falls from 1 to 0 no faster than over this time")
     trunk_max_deg: float = fld(30.0, lo=0.0, hi=90.0, unit="deg",
                                doc="trunk lean the regulator may use (capped at robot.trunk_range_deg)")
     edging_correction_max_deg: float = fld(8.0, lo=0.0, hi=60.0, unit="deg",
@@ -769,6 +779,11 @@ class ControllerConfig:
                                     doc="low-pass of the joint accelerations estimated from measured rates")
     edging_mismatch_deg: float = fld(4.0, lo=0.1, hi=90.0, unit="deg",
                                      doc="base roll vs leg kinematics beyond which a ski is off the snow")
+    roll_compliance_tau_s: float = fld(0.2, lo=0.0, hi=10.0, unit="s",
+                                       doc="low-pass of the base roll's deficit on the leg kinematics (snow "
+                                           "compliance under the more loaded ski), added to the leg targets")
+    roll_deficit_max_deg: float = fld(1.5, lo=0.0, hi=10.0, unit="deg",
+                                      doc="largest roll deficit the leg targets make up (0: none)")
     fuzzy: FuzzyConfig = section(FuzzyConfig)
 
 

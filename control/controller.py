@@ -4,31 +4,61 @@ Each tick (``StabilityController.step``; the pure form is ``advance(state, input
 
 1. ZMP estimate: the measured joints (accelerations from their filtered rates) through the recursive
    Newton-Euler pass of the lateral pendulum on the inclined snow with per-body radial accelerations
-   v^2 / R_i (eqs. 4, 9-13); support region and stability index Phi (eq. 14), its filtered rate, and
-   the filtered rate of the radial acceleration (the skier's movement).
-2. Edging: the curvature command through the inverse interaction model (eq. 2; penetration depth from
-   the nominal ski load), clipped at max edging and the leg stroke, then capped where the turn it
-   carves at this speed would leave the standing-still index below ``edging_index_floor`` on the
-   inner side ("the legs keep stability"; computed with the trunk upright, so both torso modes carve
-   the same turn).
-3. Preview: the standing-still index Phi_goal where the legs are heading (that edging, its turn's
-   radial acceleration, the trunk where it is) and the trunk lean that would centre the ZMP there.
-   The trunk is slow, and every trunk acceleration first pushes the ZMP the wrong way (an inverted
-   pendulum is non-minimum phase): it has to start before the legs arrive, not when Phi has fallen.
-4. Fuzzy regulator (section 3.3) on min(Phi, Phi_goal), Phi's rate, |movement| and torso saturation
-   (the balancing lean over the allowed range; a ``locked`` torso counts as saturated) gives the
-   trunk authority w and the leg correction u.
-5. Trunk: ``locked`` holds 0; ``controlled`` heads for w x (balancing lean), within +-trunk_max:
-   index below 0.5, w ~ 1, slow motion toward stability (a low acceleration limit: the trunk's
-   reaction moves the ZMP the wrong way first); above 0.5, w ~ 0, back to zero.
+   v^2 / R_i (eqs. 4, 9-13), moved from the pivot onto the snow under the skis' low edges; support
+   region on the low edges (``control.stability``) and stability index Phi (eq. 14).
+2. Edging, the legs' chain. It never reads the torso mode, so ``locked`` and ``controlled`` carve the
+   same turns (paper: "In both cases performed turns were the same"). The curvature command goes
+   through the inverse interaction model (eq. 2; penetration depth from the nominal ski load), clipped
+   at max edging and the leg stroke. In Howe's region (command at or above the 5 deg curvature) the
+   radius is nearly flat (8.7 m at 5 deg, 6.5 m at 35 deg) while the lean that balances a turn grows
+   with v^2 (7.5 deg at 2 m/s, 16 at 4, 23.5 at 5, on the edges): the edging is chosen within the band
+   [kappa, (1 + edging_curvature_tolerance) kappa] to put the upright robot's ZMP on the MSP
+   (``balanced_edging``; the paper's redundancy: "turn radius depends only on inclination of skies").
+   Below 5 deg the curvature is linear in edging and nothing is gained: the gentle turn at speed leans
+   short of its radial load and the trunk carries the unbalance ("transition from straight to turn
+   phase when at high speed large radial force appear, but the skier is still in almost upright
+   position"). Then the edging is capped where the turn it carves at this speed would leave the
+   standing-still index below ``edging_index_floor`` on the inner side (low speed, gravity dominated).
+   The snow gives under the more loaded ski and the base rolls short of the leg kinematics (0.1-0.5
+   deg; the carve follows the roll): the low-passed deficit is added to the leg targets, otherwise the
+   better balanced controlled robot would carve ~2 % wider and the tracks drift apart.
+3. Need: the index the legs alone give (trunk upright and still), in the states the trunk must be ready
+   for: now (the estimate with the trunk's static share and its acceleration's reaction removed), where
+   the legs' reference will be ``trunk_preview_s`` later (moving on at its rate, up to its target or,
+   when it cannot stop there, its stopping point; with the ZMP shift of its braking, -0.16 m per
+   m/s^2), and on the way, the 5 deg lean if the legs cross it (Howe's curvature is still full there: a
+   turn left or entered at speed has its worst moment at 5 deg). Phi_need, the lowest, is the fuzzy
+   regulator's index; the trunk lean that keeps all of these states furthest inside (minimax of
+   |e_i + k_i q|, e = (y_ZMP - y_MSP) / b_sr, k its trunk sensitivity) is the balancing lean. The
+   trunk is slow, and every trunk acceleration first pushes the ZMP the wrong way (an inverted pendulum
+   is non-minimum phase): it has to start before the need arrives, and not toward one side when the
+   next state needs the other.
+4. Fuzzy regulator (section 3.3, rules as data in ``FuzzyConfig``, the paper's 0.5 threshold): the trunk
+   authority w from Phi_need, its rate, |movement| and the torso saturation (the balancing lean over
+   the trunk's range); the leg correction u from the same rules read at what the trunk's best lean
+   leaves of the goal's instability ("in cases when with torso we can not compensate excessive external
+   forces, we have to use legs"). None of these inputs depends on the torso mode (a locked torso is not
+   "saturated": its legs act as if it were free, so the turns stay the same). w is released slowly
+   (``trunk_release_s``): a need flickering above the threshold within a turn does not send the trunk
+   back and forth.
+5. Trunk: ``locked`` holds 0; ``controlled`` heads for w x (balancing lean), within +-trunk_max, along a
+   critically damped second-order reference (``trunk_omega_radps``, rate/accel/jerk limited): index
+   below 0.5, w ~ 1, slow motion toward stability; above 0.5, w ~ 0, back to zero (the legs keep
+   stability). Its trunk inertia about the snow is ~1 kg m^2: 1 rad/s^2 moves the ZMP 0.6 cm the wrong
+   way, so small moves are gentle and only large ones use the 3 rad/s^2 limit (a time-optimal profile
+   would kick the ZMP by 2 cm for any move, however small).
 6. Legs: the fuzzy legs take u x edging_correction_max off the edging's magnitude ("torso saturated,
    the legs reduce edging"); inverse kinematics theta -> (q_l, q_r) = (-delta, +delta),
-   delta = (s/2) tan theta, l kept constant.
-7. Both references follow their targets along jerk-, acceleration- and rate-limited trajectories:
-   every joint acceleration moves the ZMP (a 0.5 m/s leg-speed step throws the robot).
+   delta = (s/2) tan theta, l kept constant; a jerk-, acceleration- and rate-limited reference (every
+   leg acceleration moves the ZMP: a 0.5 m/s leg-speed step throws the robot).
 
 Every target lies within the joint limits: legs +-leg_stroke, trunk +-min(trunk_max, trunk_range).
 The controller reads no clock: time comes with each input (t_s).
+
+Regime where the paper's comparison holds in the simulator (tests/control/test_control_closed_sim.py):
+kappa = 0.13 sin(2 pi t / 6 s) on a constant 5.5 deg slope, start 2 m/s (heading -18 deg, centring the
+sine's swing), 105 m: speed 2 -> 4.8 m/s, first turns carved at ~22 deg with the outer ski at ~14 %
+(locked); locked reaches index 0 in the exits at speed, controlled keeps ~0.2; tracks within 5 cm.
 """
 
 from __future__ import annotations
@@ -37,22 +67,24 @@ import math
 from dataclasses import dataclass
 
 from autoski.config import Config
-from autoski.skigeometry import carving_curvature
+from autoski.skigeometry import INVERSE_REGION_RAD, carving_curvature
 from control.estimation import filtered_rate
 from control.fuzzy import FuzzyRegulator, FuzzyStatus
-from control.inverse_model import EdgingStatus, InverseInteractionModel
+from control.inverse_model import EdgingStatus, InverseInteractionModel, edging_for_curvature_fast
 from control.lateral_model import LateralModel, leg_offset_for_edging, pendulum_state
 from control.messages import ControllerInput, ControllerOutput, ControlStatus
-from control.motion import AxisLimits, AxisState, JerkLimitedAxis
+from control.motion import AxisLimits, AxisState, CriticallyDampedAxis, JerkLimitedAxis
 from control.stability import (
-    BalanceStatus,
+    balanced_edging,
     stability_index,
     stable_edging,
-    static_balancing_trunk,
+    static_offset,
     static_zmp_y,
     support_region,
+    trunk_sensitivity,
+    zmp_on_snow,
 )
-from control.zmp import ZmpStatus, lateral_gravity, newton_euler
+from control.zmp import GRAVITY_MPS2, ZmpStatus, lateral_gravity, newton_euler
 
 NO_SUPPORT_STABILITY_INDEX = -1.0  # reported when the estimated normal force is not positive
 MAX_STEP_S = 1.0                   # a larger (or non-positive) time step is replaced by the nominal one
@@ -64,7 +96,8 @@ class ControllerState:
 
     ``legs`` is the reference of delta = q_right = -q_left (m, m/s, m/s^2), ``trunk`` the trunk
     reference; the ``*_rate_*`` fields are the previous measured joint rates, the ``*_acc_*`` fields
-    their filtered differences; then the index and the radial acceleration with their filtered rates.
+    their filtered differences; then the fuzzy regulator's index (Phi_need) and the radial
+    acceleration with their filtered rates.
     """
 
     started: bool
@@ -77,18 +110,44 @@ class ControllerState:
     leg_left_acc_mps2: float
     leg_right_acc_mps2: float
     trunk_acc_radps2: float
-    stability_index: float
-    stability_index_rate_1ps: float
+    need_index: float
+    need_index_rate_1ps: float
     radial_accel_mps2: float
     radial_jerk_mps3: float
+    roll_deficit_rad: float
+    trunk_authority: float
 
 
 INITIAL_STATE = ControllerState(False, 0.0, AxisState(0.0, 0.0, 0.0), AxisState(0.0, 0.0, 0.0),
-                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
+
+
+def _minimax_lean(es: list[float], ks: list[float]) -> float:
+    """argmin over q of max_i |e_i + k_i q| (all k_i > 0): the trunk lean that keeps every state furthest inside.
+
+    Linear in q (the trunk's static share, to first order: 4.5 % short at 30 deg); the optimum is a root
+    -e_i / k_i or a crossing e_i + k_i q = -(e_j + k_j q) of the highest and the lowest line.
+    """
+    best_q = 0.0
+    best = math.inf
+    n = len(es)
+    for i in range(n):
+        cands = [-es[i] / ks[i]]
+        for j in range(i + 1, n):
+            cands.append(-(es[i] + es[j]) / (ks[i] + ks[j]))
+        for q in cands:
+            worst = 0.0
+            for e, k in zip(es, ks):
+                x = abs(e + k * q)
+                if x > worst:
+                    worst = x
+            if worst < best - 1e-12:
+                best, best_q = worst, q
+    return best_q
 
 
 class StabilityController:
@@ -97,7 +156,7 @@ class StabilityController:
     def __init__(self, config: Config) -> None:
         robot = config.robot
         ctl = config.controller
-        self.model = LateralModel.from_config(robot, config.ski)
+        self.model = LateralModel.from_config(robot, config.ski, math.radians(ctl.edge_contact_deg))
         self.ski = config.ski
         self.locked = ctl.torso == "locked"
         self.max_edging_rad = min(math.radians(ctl.max_edging_deg), self.model.max_edging_rad)
@@ -109,15 +168,29 @@ class StabilityController:
         self.trunk_speed_radps = min(ctl.trunk_speed_radps, robot.trunk_speed_limit_radps)
         self.trunk_limit_rad = min(math.radians(ctl.trunk_max_deg), self.model.trunk_range_rad)
         self.correction_max_rad = math.radians(ctl.edging_correction_max_deg)
+        self.tolerance = ctl.edging_curvature_tolerance
+        self.preview_s = ctl.trunk_preview_s
+        self.release_s = ctl.trunk_release_s
         self.index_floor = ctl.edging_index_floor
         self.rate_tau_s = ctl.rate_filter_tau_s
         self.accel_tau_s = ctl.accel_filter_tau_s
         self.mismatch_rad = math.radians(ctl.edging_mismatch_deg)
+        self.compliance_tau_s = ctl.roll_compliance_tau_s
+        self.deficit_max_rad = math.radians(ctl.roll_deficit_max_deg)
+        self.legs_accel_mps2 = ctl.leg_accel_mps2
+        # the ZMP's shift per unit acceleration of the leg offset delta, standing upright (Newton-Euler)
+        still = newton_euler(self.model, pendulum_state(self.model, 0.0, 0.0, 0.0), 0.0, GRAVITY_MPS2, 0.0, 0.0)
+        moving = newton_euler(self.model, pendulum_state(self.model, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0),
+                              0.0, GRAVITY_MPS2, 0.0, 0.0)
+        self.zmp_per_leg_accel_m = moving.zmp_y_m - still.zmp_y_m
+        turning = newton_euler(self.model, pendulum_state(self.model, 0.0, 0.0, 0.0, trunk_acc_radps2=1.0),
+                               0.0, GRAVITY_MPS2, 0.0, 0.0)
+        self.zmp_per_trunk_accel_m = turning.zmp_y_m - still.zmp_y_m
         self.legs_axis = JerkLimitedAxis(AxisLimits(self.leg_speed_mps, ctl.leg_accel_mps2, ctl.leg_jerk_mps3,
                                                     -self.stroke_m, self.stroke_m), self.nominal_dt_s)
-        self.trunk_axis = JerkLimitedAxis(AxisLimits(self.trunk_speed_radps, ctl.trunk_accel_radps2,
-                                                     ctl.trunk_jerk_radps3, -self.trunk_limit_rad,
-                                                     self.trunk_limit_rad), self.nominal_dt_s)
+        self.trunk_axis = CriticallyDampedAxis(AxisLimits(self.trunk_speed_radps, ctl.trunk_accel_radps2,
+                                                          ctl.trunk_jerk_radps3, -self.trunk_limit_rad,
+                                                          self.trunk_limit_rad), ctl.trunk_omega_radps)
         self.state = INITIAL_STATE
 
     def reset(self) -> None:
@@ -128,6 +201,28 @@ class StabilityController:
         """One control tick: advance the held state and return the joint targets."""
         self.state, out = self.advance(self.state, inp)
         return out
+
+    def edging_for_command(self, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
+                           gravity_z_mps2: float) -> tuple[float, float, float, float, ControlStatus]:
+        """The legs' chain before the fuzzy correction: (feed-forward, balanced, capped, depth, status)."""
+        status = ControlStatus.OK
+        cmd = self.inverse.edging(kappa_1pm, speed_mps, gravity_z_mps2)
+        if cmd.status is EdgingStatus.SATURATED:
+            status |= ControlStatus.EDGING_SATURATED
+        ff = cmd.edging_rad
+        balanced = ff
+        if self.tolerance > 0.0 and abs(ff) >= INVERSE_REGION_RAD and cmd.status is EdgingStatus.OK:
+            hi = edging_for_curvature_fast(self.ski, (1.0 + self.tolerance) * kappa_1pm, cmd.depth_m,
+                                           self.max_edging_rad)
+            balanced = balanced_edging(self.model, self.ski, ff, hi, speed_mps, cmd.depth_m, gravity_y_mps2,
+                                       gravity_z_mps2)
+            if balanced != ff:
+                status |= ControlStatus.EDGING_BALANCED
+        capped = stable_edging(self.model, self.ski, balanced, speed_mps, cmd.depth_m, gravity_y_mps2,
+                               gravity_z_mps2, self.index_floor)
+        if capped != balanced:
+            status |= ControlStatus.EDGING_CAPPED
+        return ff, balanced, capped, cmd.depth_m, status
 
     def advance(self, state: ControllerState, inp: ControllerInput) -> tuple[ControllerState, ControllerOutput]:
         """The pure tick: (state, input) -> (next state, output); ``self`` holds only constants."""
@@ -154,61 +249,118 @@ class StabilityController:
         st = pendulum_state(model, inp.leg_left_m, inp.leg_right_m, inp.trunk_rad,
                             inp.leg_left_rate_mps, inp.leg_right_rate_mps, inp.trunk_rate_radps,
                             acc_l, acc_r, acc_t)
-        if abs(st.edging_rad - inp.edging_rad) > self.mismatch_rad:
+        theta = st.edging_rad
+        # the snow gives under the more loaded ski: the base rolls short of the leg kinematics (and the
+        # carve follows the roll); a low-passed estimate of the deficit is added to the leg targets
+        deficit = theta - inp.edging_rad
+        roll_deficit = state.roll_deficit_rad
+        if abs(deficit) > self.mismatch_rad:
             status |= ControlStatus.EDGING_MISMATCH
+        elif started:
+            roll_deficit += dt / (self.compliance_tau_s + dt) * (_clip(deficit, -self.deficit_max_rad,
+                                                                       self.deficit_max_rad) - roll_deficit)
         gy, gz = lateral_gravity(inp.phi_rad, inp.slope_rad)
         a_r = v * v * inp.kappa_meas_1pm
         ne = newton_euler(model, st, gy, gz, a_r, inp.kappa_meas_1pm)
         region = support_region(model, inp.leg_left_m, inp.leg_right_m)
         if ne.status is ZmpStatus.OK:
-            zmp_y = ne.zmp_y_m
+            zmp_y = zmp_on_snow(ne.zmp_y_m, theta, model, ne.lateral_force_n / ne.normal_force_n)
             index = stability_index(zmp_y, region)
+            # the same robot with its trunk upright and still (the trunk's static share of the ZMP and the
+            # reaction of its acceleration removed)
+            upright_y = zmp_y - (static_zmp_y(model, theta, inp.trunk_rad, gy, gz, a_r)
+                                 - static_zmp_y(model, theta, 0.0, gy, gz, a_r)) - self.zmp_per_trunk_accel_m * acc_t
+            index_upright = stability_index(upright_y, region)
         else:
-            zmp_y = region.msp_y_m
-            index = NO_SUPPORT_STABILITY_INDEX
+            zmp_y = upright_y = region.msp_y_m
+            index = index_upright = NO_SUPPORT_STABILITY_INDEX
             status |= ControlStatus.NO_SUPPORT
         if index < 0.0:
             status |= ControlStatus.ZMP_OUTSIDE
-        if started:
-            index_rate = filtered_rate(state.stability_index, index, state.stability_index_rate_1ps, dt,
-                                       self.rate_tau_s)
-            jerk = filtered_rate(state.radial_accel_mps2, a_r, state.radial_jerk_mps3, dt, self.rate_tau_s)
-        else:
-            index_rate = 0.0
-            jerk = 0.0
+        jerk = filtered_rate(state.radial_accel_mps2, a_r, state.radial_jerk_mps3, dt, self.rate_tau_s) \
+            if started else 0.0
 
-        # ---- 2. edging: inverse interaction model, stability cap ------------------------------------
-        cmd = self.inverse.edging(inp.kappa_cmd_1pm, v, gz)
-        if cmd.status is EdgingStatus.SATURATED:
-            status |= ControlStatus.EDGING_SATURATED
-        ff = cmd.edging_rad
-        capped = stable_edging(model, self.ski, ff, v, cmd.depth_m, gy, gz, self.index_floor)
-        if capped != ff:
-            status |= ControlStatus.EDGING_CAPPED
+        # ---- 2. edging: inverse interaction model, balance within the tolerance, stability cap -------
+        ff, balanced, capped, depth, edging_status = self.edging_for_command(inp.kappa_cmd_1pm, v, gy, gz)
+        status |= edging_status
 
-        # ---- 3. preview: where the legs are heading ----------------------------------------------------
+        # ---- 3. need: the legs alone (trunk upright), now, on the way and where the legs are heading ---
+        # e = (y_ZMP - y_MSP) / b_sr (Phi = 1 - e^2) at each state, and its sensitivity k to the trunk
         limit = self.trunk_limit_rad
-        trunk_ref = state.trunk if started else AxisState(_clip(inp.trunk_rad, -limit, limit),
-                                                          _clip(inp.trunk_rate_radps, -self.trunk_speed_radps,
-                                                                self.trunk_speed_radps), 0.0)
-        a_goal = v * v * carving_curvature(self.ski, capped, cmd.depth_m)
-        e_goal = (static_zmp_y(model, capped, trunk_ref.value, gy, gz, a_goal) * math.cos(capped)
-                  / (0.5 * model.spacing_m))
-        index_goal = 1.0 - e_goal * e_goal
-        bal = static_balancing_trunk(model, capped, gy, gz, a_goal, limit)
-        if bal.status is not BalanceStatus.OK:
+        a_goal = v * v * carving_curvature(self.ski, capped, depth)
+        e_goal = static_offset(model, capped, 0.0, gy + a_goal, gz)
+        k_goal = trunk_sensitivity(model, capped, gy + a_goal, gz)
+        e_now = (upright_y - region.msp_y_m) / region.half_width_m
+        k_now = trunk_sensitivity(model, theta, gy + a_r, gz)
+        # where the legs will be when a trunk motion started now takes effect: their reference moving on
+        # at its rate for the preview time, as far as the target or as far as it needs to stop (a reference
+        # moving away from its target, or too fast to stop on it, runs on); at rest, accelerating toward it
+        legs_now = state.legs.value if started else 0.5 * (inp.leg_right_m - inp.leg_left_m)
+        legs_rate = state.legs.rate if started else 0.0
+        legs_goal = leg_offset_for_edging(model, capped)
+        legs_brake = 0.0   # the legs' reference acceleration on arrival there (braking to a stop)
+        if legs_rate != 0.0:
+            legs_stop = legs_now + legs_rate * abs(legs_rate) / (2.0 * self.legs_accel_mps2)
+            if (legs_goal - legs_now) * legs_rate > 0.0 and abs(legs_goal - legs_now) > abs(legs_stop - legs_now):
+                legs_stop = legs_goal
+            ahead = legs_now + legs_rate * self.preview_s
+            legs_pred = _clip(ahead, min(legs_now, legs_stop), max(legs_now, legs_stop))
+            if legs_pred != ahead:
+                run = abs(legs_stop - legs_now)
+                need_brake = legs_rate * legs_rate / (2.0 * run) if run > 0.0 else self.legs_accel_mps2
+                legs_brake = -math.copysign(min(need_brake, self.legs_accel_mps2), legs_rate)
+        else:
+            reach = 0.5 * self.legs_accel_mps2 * self.preview_s * self.preview_s
+            legs_pred = _clip(legs_goal, legs_now - reach, legs_now + reach)
+        theta_pred = math.atan2(2.0 * legs_pred, model.spacing_m)
+        lat_pred = gy + v * v * carving_curvature(self.ski, theta_pred, depth)
+        # braking the lean moves the ZMP too (an inverted pendulum): -0.16 m per m/s^2 of delta at 0 deg
+        cp = math.cos(theta_pred)
+        e_brake = self.zmp_per_leg_accel_m * cp * cp * legs_brake * cp / (0.5 * model.spacing_m)
+        es = [e_now, static_offset(model, theta_pred, 0.0, lat_pred, gz) + e_brake]
+        ks = [k_now, trunk_sensitivity(model, theta_pred, lat_pred, gz)]
+        # on the way: Howe's curvature stays near its 5 deg value down to 5 deg of edging, so a turn left
+        # (or entered) at speed passes the lean of 5 deg with the full radial load
+        for bound in (INVERSE_REGION_RAD, -INVERSE_REGION_RAD):
+            if (theta - bound) * (theta_pred - bound) < 0.0:
+                lat = gy + v * v * carving_curvature(self.ski, bound, depth)
+                es.append(static_offset(model, bound, 0.0, lat, gz))
+                ks.append(trunk_sensitivity(model, bound, lat, gz))
+        worst = max(abs(e) for e in es)
+        need = 1.0 - worst * worst if ne.status is ZmpStatus.OK else NO_SUPPORT_STABILITY_INDEX
+        # the trunk lean that keeps all of them furthest inside (minimax of |e + k q|, k > 0)
+        q_free = _minimax_lean(es, ks)
+        trunk_balance = _clip(q_free, -limit, limit)
+        if trunk_balance != q_free:
             status |= ControlStatus.TORSO_SATURATED
+        need_rate = filtered_rate(state.need_index, need, state.need_index_rate_1ps, dt, self.rate_tau_s) \
+            if started else 0.0
+        # what the trunk's best lean (within its range) leaves of the goal's instability: the legs' business
+        q_goal = -e_goal / k_goal
+        e_best = e_goal + k_goal * _clip(q_goal, -limit, limit)
+        index_best = 1.0 - e_best * e_best
 
-        # ---- 4. fuzzy regulator --------------------------------------------------------------------------
-        saturation = 1.0 if self.locked or limit <= 0.0 else min(abs(bal.needed_rad) / limit, 1.0)
-        fz = self.fuzzy.evaluate(min(index, index_goal), index_rate, abs(jerk), saturation)
+        # ---- 4. fuzzy regulator (inputs independent of the torso mode) -------------------------------
+        # trunk authority from the need (trunk upright); leg correction from what even the trunk's best
+        # lean at the goal leaves ("when with torso we can not compensate ... we have to use legs")
+        saturation = 1.0 if limit <= 0.0 else min(abs(q_free) / limit, 1.0)
+        saturation_goal = 1.0 if limit <= 0.0 else min(abs(q_goal) / limit, 1.0)
+        movement = abs(jerk)
+        fz = self.fuzzy.evaluate_split((need, need_rate, movement, saturation),
+                                       (index_best, need_rate, movement, saturation_goal))
         if fz.status is not FuzzyStatus.OK:
             status |= ControlStatus.FUZZY_NO_RULE
-        w_trunk = _clip(fz.trunk, 0.0, 1.0)
+        # the trunk's authority is released slowly: a need that flickers above the threshold within a turn
+        # does not send the trunk back and forth (each start pushes the ZMP the wrong way)
+        w_fuzzy = _clip(fz.trunk, 0.0, 1.0)
+        w_trunk = max(w_fuzzy, state.trunk_authority - dt / self.release_s) if self.release_s > 0.0 else w_fuzzy
         u_legs = _clip(fz.legs, 0.0, 1.0)
 
         # ---- 5. trunk --------------------------------------------------------------------------------------
-        trunk_target = 0.0 if self.locked else w_trunk * bal.trunk_rad
+        trunk_ref = state.trunk if started else AxisState(_clip(inp.trunk_rad, -limit, limit),
+                                                          _clip(inp.trunk_rate_radps, -self.trunk_speed_radps,
+                                                                self.trunk_speed_radps), 0.0)
+        trunk_target = 0.0 if self.locked else w_trunk * trunk_balance
         trunk_ref = self.trunk_axis.step(trunk_ref, trunk_target, dt)
         if abs(trunk_ref.value - trunk_target) > 1e-9:
             status |= ControlStatus.TRUNK_RATE_LIMITED
@@ -231,11 +383,12 @@ class StabilityController:
         legs_ref = self.legs_axis.step(legs_ref, delta_target, dt)
         if abs(legs_ref.value - delta_target) > 1e-9:
             status |= ControlStatus.LEGS_RATE_LIMITED
-        delta = legs_ref.value
+        delta = _clip(legs_ref.value + 0.5 * model.spacing_m * roll_deficit, -stroke, stroke)
 
         new_state = ControllerState(True, inp.t_s, legs_ref, trunk_ref,
                                     inp.leg_left_rate_mps, inp.leg_right_rate_mps, inp.trunk_rate_radps,
-                                    acc_l, acc_r, acc_t, index, index_rate, a_r, jerk)
+                                    acc_l, acc_r, acc_t, need, need_rate, a_r, jerk, roll_deficit,
+                                    w_trunk)
         out = ControllerOutput(
             t_s=inp.t_s,
             leg_left_m=-delta,
@@ -247,22 +400,27 @@ class StabilityController:
             edging_cmd_rad=math.atan2(2.0 * delta, model.spacing_m),
             edging_target_rad=target,
             edging_ff_rad=ff,
+            edging_balanced_rad=balanced,
             edging_stable_rad=capped,
             edging_correction_rad=capped - target,
-            penetration_m=cmd.depth_m,
+            penetration_m=depth,
             zmp_y_est_m=zmp_y,
             msp_y_m=region.msp_y_m,
             support_half_width_m=region.half_width_m,
             stability_index=index,
-            stability_index_rate_1ps=index_rate,
-            stability_index_goal=index_goal,
+            stability_index_upright=index_upright,
+            stability_index_goal=1.0 - e_goal * e_goal,
+            stability_index_need=need,
+            stability_index_need_rate_1ps=need_rate,
+            stability_index_best=index_best,
             normal_force_n=ne.normal_force_n,
             radial_accel_mps2=a_r,
             radial_jerk_mps3=jerk,
-            trunk_balance_rad=bal.trunk_rad,
+            trunk_balance_rad=trunk_balance,
             torso_saturation=saturation,
             fuzzy_trunk=w_trunk,
             fuzzy_legs=u_legs,
             status=status,
         )
         return new_state, out
+

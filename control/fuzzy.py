@@ -148,7 +148,24 @@ class FuzzyRegulator:
     def evaluate(self, index: float, index_rate_1ps: float, movement_mps3: float,
                  torso_saturation: float) -> FuzzyOutput:
         """Crisp outputs (trunk, legs): centroids of the aggregated, clipped output sets."""
-        acts = np.array(self.activations(index, index_rate_1ps, movement_mps3, torso_saturation))
+        return self._defuzzify(self.activations(index, index_rate_1ps, movement_mps3, torso_saturation))
+
+    def evaluate_split(self, trunk_inputs: tuple[float, float, float, float],
+                       legs_inputs: tuple[float, float, float, float]) -> FuzzyOutput:
+        """The trunk output at ``trunk_inputs`` and the legs output at ``legs_inputs`` (same rules, one pass).
+
+        Equal to ``evaluate(*trunk_inputs).trunk`` and ``evaluate(*legs_inputs).legs``: each output's
+        aggregate only depends on its own terms' activations.
+        """
+        acts = self.activations(*trunk_inputs)
+        if legs_inputs != trunk_inputs:
+            legs = self.activations(*legs_inputs)
+            split = self._mf.shape[1]
+            acts[split:] = legs[split:]
+        return self._defuzzify(acts)
+
+    def _defuzzify(self, activations: list[float]) -> FuzzyOutput:
+        acts = np.array(activations)
         np.minimum(acts.reshape(self._shape), self._mf, out=self._buf)
         agg = self._buf.max(axis=1)                                   # (outputs, grid)
         sums: list[list[list[float]]] = np.matmul(agg[:, None, :], self._w).tolist()

@@ -21,19 +21,26 @@ small tree pinned at O: a revolute joint (theta), a prismatic joint along e_z (r
 is), the two prismatic legs with their skis, and the revolute trunk. ``PendulumState`` holds these
 coordinates; ``pendulum_state`` builds them from the measured leg and trunk joints.
 
-Modelling choices (documented, not hidden): the pivot is the midpoint of the two sole centre lines,
-taken on the snow; the ski's half-width edge offset ((w/2) sin theta up, (w/2) cos theta across) and
-the penetration depth are neglected, as in the paper's Fig. 8.
+Modelling choices (documented, not hidden): the pivot O is the midpoint of the two sole centre lines
+(the origin of S, as in the simulator's truth), and the pendulum is computed about it, as in the
+paper's Fig. 8. The skis do not touch the snow there: an edged ski stands on its low edge, so each
+contact line lies (w/2) cos theta toward the low side of its sole centre line and O stands
+(w/2) sin|theta| above the snow (w = ``ski_width_m``, the waist). Near theta = 0 the flat ski's load
+spreads over its width; the contact offset grows smoothly from 0 and saturates at the edge within
+about ``edge_contact_rad`` (``edge_contact``). ``control.stability`` turns this into the support
+region and moves the pivot's ZMP down onto the snow. The penetration depth is neglected.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import NamedTuple
 
 from autoski.config import RobotConfig, SkiConfig, box_inertia_kgm2
+
+DEFAULT_EDGE_CONTACT_RAD = math.radians(1.2)  # measured in the simulator: the ski is on its edge past ~1.2 deg
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,10 +62,29 @@ class LateralModel:
     ski_inertia_kgm2: float
     trunk_inertia_kgm2: float
     trunk_range_rad: float
+    ski_width_m: float = 0.0
+    edge_contact_rad: float = DEFAULT_EDGE_CONTACT_RAD
+    # derived once (the standing-still ZMP of ``control.stability`` runs several times a tick)
+    link1_moment_kgm: float = field(init=False, repr=False, compare=False)
+    trunk_moment_kgm: float = field(init=False, repr=False, compare=False)
+    total_mass_kg: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        rho = self.leg_length_m + 0.5 * self.base_height_m
+        # A = m_b rho + m_t (rho + h_b/2) + m_leg L + m_ski t: link 1's first mass moment about O (nominal rho)
+        a1 = (self.base_mass_kg * rho + self.trunk_mass_kg * (rho + 0.5 * self.base_height_m)
+              + 2.0 * (self.leg_mass_kg * 0.5 * self.leg_length_m + self.ski_mass_kg * self.ski_com_m))
+        object.__setattr__(self, "link1_moment_kgm", a1)
+        object.__setattr__(self, "trunk_moment_kgm", self.trunk_mass_kg * self.trunk_com_m)
+        object.__setattr__(self, "total_mass_kg", self.link1_mass_kg + self.trunk_mass_kg)
 
     @classmethod
-    def from_config(cls, robot: RobotConfig, ski: SkiConfig) -> LateralModel:
-        """The model of the robot the simulator builds (same boxes, same masses, same offsets)."""
+    def from_config(cls, robot: RobotConfig, ski: SkiConfig,
+                    edge_contact_rad: float = DEFAULT_EDGE_CONTACT_RAD) -> LateralModel:
+        """The model of the robot the simulator builds (same boxes, same masses, same offsets).
+
+        ``edge_contact_rad``: the edging over which a flat ski rolls onto its edge (``edge_contact``).
+        """
         base_i = box_inertia_kgm2(robot.base_mass_kg, robot.base_length_m, robot.base_width_m,
                                   robot.base_height_m)[0]
         leg_i = box_inertia_kgm2(robot.leg_mass_kg, robot.leg_width_m, robot.leg_width_m, robot.leg_length_m)[0]
@@ -81,6 +107,8 @@ class LateralModel:
             ski_inertia_kgm2=ski_i,
             trunk_inertia_kgm2=trunk_i,
             trunk_range_rad=math.radians(robot.trunk_range_deg),
+            ski_width_m=ski.waist_width_m,
+            edge_contact_rad=edge_contact_rad,
         )
 
     @property
@@ -185,3 +213,34 @@ def legs_for_edging(model: LateralModel, edging_rad: float) -> LegTargets:
     d = leg_offset_for_edging(model, edging_rad)
     d = min(max(d, -model.leg_stroke_m), model.leg_stroke_m)
     return LegTargets(-d, d, edging_rad, status)
+
+
+class EdgeContact(NamedTuple):
+    """Where an edged ski touches the snow, relative to its sole centre line (S frame, lean-left positive).
+
+    ``offset_y_m``: lateral shift of the contact line, toward the low side (the sign of theta);
+    ``lift_m``: height of the sole centre line (and of the pivot O) above the snow (>= 0).
+    """
+
+    offset_y_m: float
+    lift_m: float
+
+
+def edge_contact(model: LateralModel, edging_rad: float) -> EdgeContact:
+    """The low edge's offset from the sole centre: (w/2) s(theta) (cos theta, sin theta).
+
+    A ski edged by theta stands on its low edge, (w/2) (cos theta, -sin theta) from the sole centre
+    along the tilted sole (w the waist width). A flat ski spreads its load over the width instead:
+    the centre of pressure of a rigid sole on compliant snow moves linearly with theta until the high
+    edge lifts off. s(x) = x / (1 + x^4)^(1/4), x = theta / edge_contact_rad, is odd, smooth, has slope
+    1 at 0 and saturates at 1 (within 0.1 % at 4 edge_contact_rad): the simulator's contact (pybullet
+    boxes on a soft plane, ~90 N per ski) shifts by 0.38, 0.78, 0.99 of w/2 at 0.48, 0.96, 1.41 deg, and
+    sits on the edge from 2 deg on.
+    """
+    half = 0.5 * model.ski_width_m
+    if half <= 0.0 or edging_rad == 0.0:
+        return EdgeContact(0.0, 0.0)
+    x = edging_rad / model.edge_contact_rad if model.edge_contact_rad > 0.0 else math.copysign(1e6, edging_rad)
+    x2 = x * x
+    sat = x / math.sqrt(math.sqrt(1.0 + x2 * x2))
+    return EdgeContact(half * sat * math.cos(edging_rad), half * sat * math.sin(edging_rad))

@@ -45,6 +45,7 @@ class ControlStatus(Flag):
 
     OK = 0
     EDGING_SATURATED = auto()    # the curvature command needs more than the maximum edging
+    EDGING_BALANCED = auto()     # the edging was raised within the curvature tolerance to balance the turn
     EDGING_CAPPED = auto()       # the edging was capped by the standing-still stability of the turn
     EDGING_REDUCED = auto()      # the fuzzy regulator's legs took edging off
     LEGS_RATE_LIMITED = auto()   # the leg reference is still moving toward its target
@@ -63,15 +64,21 @@ class ControllerOutput:
 
     Targets: ``leg_left_m``, ``leg_right_m`` (q, l_left + l_right = 2 leg_length), ``trunk_rad``, and
     their reference rates (feed-forward for the joint position controllers).
-    Edging chain: ``edging_ff_rad`` (inverse interaction model), capped by stability to
-    ``edging_stable_rad``, minus ``edging_correction_rad`` (fuzzy legs) = ``edging_target_rad``;
-    ``edging_cmd_rad`` is the smoothed edging the leg targets carry.
-    Stability: ``zmp_y_est_m`` (Newton-Euler, eq. 13), ``msp_y_m``, ``support_half_width_m`` (b_sr),
-    ``stability_index`` (eq. 14) and its filtered rate; ``stability_index_goal`` the standing-still index
-    where the legs are heading. Fuzzy: inputs min(index, index_goal), the rate, ``radial_jerk_mps3``
-    (movement), ``torso_saturation``; outputs ``fuzzy_trunk`` (trunk authority 0..1) and ``fuzzy_legs``
-    (leg correction 0..1); ``trunk_balance_rad`` is the lean that would centre the ZMP at the goal
-    (within range).
+    Edging chain: ``edging_ff_rad`` (inverse interaction model, the least edging for the command),
+    ``edging_balanced_rad`` (the edging within the curvature tolerance that balances the turn), capped by
+    stability to ``edging_stable_rad``, minus ``edging_correction_rad`` (fuzzy legs) =
+    ``edging_target_rad``; ``edging_cmd_rad`` is the smoothed edging the leg targets carry.
+    Stability: ``zmp_y_est_m`` (Newton-Euler, eq. 13, moved onto the snow), ``msp_y_m``,
+    ``support_half_width_m`` (b_sr; the skis' low edges), ``stability_index`` (eq. 14);
+    ``stability_index_upright`` the index now with the trunk upright and still, ``stability_index_goal``
+    the standing-still index (trunk upright) at the target edging, ``stability_index_need`` the lowest
+    of the states the trunk gets ready for (now, the legs' preview, the 5 deg lean on the way: the fuzzy
+    regulator's index for the trunk) and its filtered rate; ``stability_index_best`` the goal's index
+    with the trunk at its balancing lean within range (the fuzzy regulator's index for the legs).
+    Fuzzy: ``radial_jerk_mps3`` (movement), ``torso_saturation`` (the balancing lean over the trunk's
+    range); outputs ``fuzzy_trunk`` (trunk authority 0..1, released slowly) and ``fuzzy_legs`` (leg
+    correction 0..1); ``trunk_balance_rad`` is the lean that keeps those states furthest inside (within
+    range).
     """
 
     t_s: float
@@ -84,6 +91,7 @@ class ControllerOutput:
     edging_cmd_rad: float
     edging_target_rad: float
     edging_ff_rad: float
+    edging_balanced_rad: float
     edging_stable_rad: float
     edging_correction_rad: float
     penetration_m: float
@@ -91,8 +99,11 @@ class ControllerOutput:
     msp_y_m: float
     support_half_width_m: float
     stability_index: float
-    stability_index_rate_1ps: float
+    stability_index_upright: float
     stability_index_goal: float
+    stability_index_need: float
+    stability_index_need_rate_1ps: float
+    stability_index_best: float
     normal_force_n: float
     radial_accel_mps2: float
     radial_jerk_mps3: float

@@ -103,3 +103,38 @@ class JerkLimitedAxis:
         elif value < lim.lo:
             value, rate, acc = lim.lo, 0.0, 0.0
         return AxisState(value, rate, acc)
+
+
+class CriticallyDampedAxis:
+    """One joint reference following its target like a critically damped second-order system, within limits.
+
+    a_cmd = w^2 (target - value) - 2 w rate, then |a| <= accel (changing at most jerk dt per tick),
+    |rate| <= rate, value within [lo, hi]. Unlike the time-optimal ruckig profile (full acceleration for
+    any move, however small), the acceleration scales with the distance to go: a small move is gentle, a
+    large one saturates at the limits; the approach to a fixed target does not overshoot (before the
+    limits bite). Used for the trunk, whose every acceleration pushes the ZMP the wrong way.
+    """
+
+    def __init__(self, limits: AxisLimits, omega_radps: float) -> None:
+        self.limits = limits
+        self.omega = omega_radps
+
+    def step(self, state: AxisState, target: float, dt_s: float) -> AxisState:
+        lim = self.limits
+        target = lim.lo if target < lim.lo else (lim.hi if target > lim.hi else target)
+        w = self.omega
+        a_cmd = w * w * (target - state.value) - 2.0 * w * state.rate
+        a_cmd = lim.accel if a_cmd > lim.accel else (-lim.accel if a_cmd < -lim.accel else a_cmd)
+        da = lim.jerk * dt_s
+        acc = state.acc + (da if a_cmd - state.acc > da else (-da if a_cmd - state.acc < -da else a_cmd - state.acc))
+        rate = state.rate + acc * dt_s
+        if rate > lim.rate:
+            rate, acc = lim.rate, (lim.rate - state.rate) / dt_s
+        elif rate < -lim.rate:
+            rate, acc = -lim.rate, (-lim.rate - state.rate) / dt_s
+        value = state.value + rate * dt_s
+        if value > lim.hi:
+            value, rate, acc = lim.hi, 0.0, 0.0
+        elif value < lim.lo:
+            value, rate, acc = lim.lo, 0.0, 0.0
+        return AxisState(value, rate, acc)

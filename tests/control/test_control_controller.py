@@ -10,6 +10,7 @@ import pytest
 from controltools import PlantRun, config_with, run_plant
 
 from autoski.config import Config
+from autoski.skigeometry import carving_curvature
 from control import INITIAL_STATE, ControllerInput, ControlStatus, StabilityController
 
 CFG = Config()
@@ -70,17 +71,24 @@ def test_controlled_torso_raises_the_minimum_index_on_the_same_turns(speed: floa
     assert est.min() == pytest.approx(controlled.index.min(), abs=0.05)
 
 
-def test_controlled_torso_helps_at_speed_with_default_config() -> None:
-    locked = run_plant(config_with(controller__torso="locked"), 5.0, 0.13, 4.0, 12.0)
-    controlled = run_plant(config_with(controller__torso="controlled"), 5.0, 0.13, 4.0, 12.0)
-    assert controlled.index.min() > locked.index.min() + 0.03
+@pytest.mark.parametrize(
+    ("speed", "kappa", "period"),
+    [(5.0, 0.12, 6.0),    # Howe turns at speed: the turn's exits and entries lean short of the radial load
+     (6.0, 0.07, 8.0)],   # gentle turns at speed: "large radial force ... but the skier is still almost upright"
+)
+def test_controlled_torso_helps_at_speed_with_default_config(speed: float, kappa: float, period: float) -> None:
+    locked = run_plant(config_with(controller__torso="locked"), speed, kappa, period, 12.0)
+    controlled = run_plant(config_with(controller__torso="controlled"), speed, kappa, period, 12.0)
+    assert np.array_equal(locked.q[:, :2], controlled.q[:, :2])           # the legs' chain ignores the torso mode
+    assert controlled.index.min() > locked.index.min() + 0.1
 
 
 def test_legs_keep_stability_at_low_speed() -> None:
-    """At 1.5 m/s a 7 m turn needs ~27 deg: statically the robot tips (~23 deg). The edging cap and the
-    fuzzy legs take edging off and keep the ZMP between the skis; without them it leaves."""
-    protected = run_plant(config_with(controller__torso="locked"), 1.5, 0.14, 6.0, 12.0)
-    bare = run_plant(config_with(controller__torso="locked", **SAME_TURNS), 1.5, 0.14, 6.0, 12.0)
+    """At 1.5 m/s a 6.5 m turn needs ~33 deg: statically the robot tips over its inner ski's edge (~30 deg).
+    The edging cap and the fuzzy legs take edging off and keep the ZMP between the skis; without them it
+    leaves."""
+    protected = run_plant(config_with(controller__torso="locked"), 1.5, 0.15, 6.0, 12.0)
+    bare = run_plant(config_with(controller__torso="locked", **SAME_TURNS), 1.5, 0.15, 6.0, 12.0)
     assert bare.index.min() < 0.0 < protected.index.min()
     flags = ControlStatus.OK
     for o in protected.outputs:
@@ -88,7 +96,22 @@ def test_legs_keep_stability_at_low_speed() -> None:
     assert ControlStatus.EDGING_CAPPED in flags
     ff = max(abs(o.edging_ff_rad) for o in protected.outputs)
     cmd = max(abs(o.edging_cmd_rad) for o in protected.outputs)
-    assert math.degrees(ff) > 25.0 and math.degrees(cmd) < 23.0
+    assert math.degrees(ff) > 30.0 and math.degrees(cmd) < 28.0
+
+
+def test_balanced_edging_in_howe_region_is_mode_independent() -> None:
+    """At 5 m/s a 0.12 1/m command (least edging ~11 deg) is carved with the edging that balances it, within the
+    10 % curvature band; the inverse region (gentle turns) keeps the least edging."""
+    ctl = StabilityController(CFG)
+    ff, bal, _cap, depth, st = ctl.edging_for_command(0.12, 5.0, 0.0, 9.81)
+    assert ControlStatus.EDGING_BALANCED in st and bal > ff > math.radians(5.0)
+    k_cmd = carving_curvature(CFG.ski, ff, depth)
+    assert k_cmd == pytest.approx(0.12, rel=1e-9)
+    assert 1.0 < carving_curvature(CFG.ski, bal, depth) / k_cmd <= 1.1 + 1e-9
+    ff2, bal2, _, _, st2 = ctl.edging_for_command(0.08, 5.0, 0.0, 9.81)
+    assert bal2 == ff2 < math.radians(5.0) and ControlStatus.EDGING_BALANCED not in st2
+    locked = StabilityController(config_with(controller__torso="locked"))
+    assert locked.edging_for_command(0.12, 5.0, 0.0, 9.81) == ctl.edging_for_command(0.12, 5.0, 0.0, 9.81)
 
 
 BASE_INPUT = ControllerInput(t_s=0.0, kappa_cmd_1pm=0.1, speed_mps=3.0, kappa_meas_1pm=0.05, leg_left_m=-0.01,
@@ -127,3 +150,45 @@ def test_deterministic() -> None:
     a = run_plant(CFG, 3.0, 0.13, 4.0, 3.0)
     b = run_plant(CFG, 3.0, 0.13, 4.0, 3.0)
     assert a.outputs == b.outputs
+
+
+def test_minimax_lean_keeps_every_state_furthest_inside() -> None:
+    from control.controller import _minimax_lean
+
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        n = int(rng.integers(1, 5))
+        es = list(rng.uniform(-1.2, 1.2, n))
+        ks = list(rng.uniform(0.3, 0.6, n))
+        q = _minimax_lean(es, ks)
+        grid = np.linspace(-10.0, 10.0, 20001)
+        brute = np.max(np.abs(np.array(es)[:, None] + np.array(ks)[:, None] * grid[None, :]), axis=0).min()
+        assert max(abs(e + k * q) for e, k in zip(es, ks)) == pytest.approx(brute, abs=1e-3)
+    assert _minimax_lean([0.4], [0.5]) == pytest.approx(-0.8)
+    assert _minimax_lean([0.4, -0.4], [0.5, 0.5]) == pytest.approx(0.0)
+
+
+def test_roll_deficit_is_made_up_by_the_legs() -> None:
+    """The snow gives under the more loaded ski: the base rolls 1 deg short of the leg kinematics. The legs'
+    targets add the low-passed deficit (within its cap); a mismatch beyond edging_mismatch_deg (a ski off the
+    snow) is not taken for compliance."""
+    ctl = StabilityController(CFG)
+    s = CFG.robot.leg_spacing_m
+    q = 0.5 * s * math.tan(math.radians(10.0))
+    def inp(t: float, roll_deg: float) -> ControllerInput:
+        return dataclasses.replace(BASE_INPUT, t_s=t, kappa_cmd_1pm=0.0, speed_mps=0.5, kappa_meas_1pm=0.0,
+                                   leg_left_m=-q, leg_right_m=q, trunk_rad=0.0, edging_rad=math.radians(roll_deg),
+                                   phi_rad=0.0)
+    outs = [ctl.step(inp(0.01 * i, 9.0)) for i in range(200)]
+    delta = 0.5 * (outs[-1].leg_right_m - outs[-1].leg_left_m)
+    ref = ctl.state.legs.value
+    assert math.degrees(math.atan2(2 * (delta - ref), s)) == pytest.approx(1.0, abs=0.02)
+    assert ctl.state.roll_deficit_rad == pytest.approx(math.radians(1.0), rel=1e-3)
+    capped = StabilityController(CFG)
+    for i in range(200):
+        capped.step(inp(0.01 * i, 8.0))
+    assert capped.state.roll_deficit_rad == pytest.approx(math.radians(CFG.controller.roll_deficit_max_deg), rel=1e-3)
+    lifted = StabilityController(CFG)
+    for i in range(50):
+        out = lifted.step(inp(0.01 * i, 3.0))                     # 7 deg apart: a ski off the snow
+    assert lifted.state.roll_deficit_rad == 0.0 and ControlStatus.EDGING_MISMATCH in out.status

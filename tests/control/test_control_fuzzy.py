@@ -181,3 +181,15 @@ def test_invalid_fuzzy_config_names_the_key(patch: dict[str, Any], key: str) -> 
 def test_default_fuzzy_config_round_trips_through_yaml_mapping() -> None:
     DEFAULT.validate()
     assert from_mapping(FuzzyConfig, to_mapping(DEFAULT), "x") == DEFAULT
+
+
+def test_evaluate_split_reads_each_output_at_its_own_inputs() -> None:
+    reg = FuzzyRegulator(DEFAULT)
+    rng = np.random.default_rng(5)
+    for row in _random_inputs(DEFAULT, 200, 6).reshape(100, 2, 4):
+        a, b = tuple(float(x) for x in row[0]), tuple(float(x) for x in row[1])
+        split = reg.evaluate_split(a, b)
+        assert split.trunk == pytest.approx(reg.evaluate(*a).trunk, abs=1e-12)
+        assert split.legs == pytest.approx(reg.evaluate(*b).legs, abs=1e-12)
+    same = tuple(float(x) for x in rng.uniform(0.0, 1.0, 4))
+    assert reg.evaluate_split(same, same) == reg.evaluate(*same)
