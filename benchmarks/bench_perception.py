@@ -1,12 +1,17 @@
-"""Perception benchmark: detector frames per second on synthetic 320x240 frames (one core) and the median
-gate-tracker update time with 10 tracks. Prints one JSON object.
+"""Perception benchmark: detector frames per second on synthetic and on REAL recorded 320x240 frames (one core,
+``cv2.setNumThreads(1)``) and the median gate-tracker update time with 10 tracks. Prints one JSON object.
 
-The frames come from the synthetic renderer of the perception tests (``tests/perception/synth.py``: a
-slalom of alternating red/blue gates, with distractors and obstacles beside the course, sensor noise and
-blur), rendered once before timing. The tracker runs on detections made from the truth (no rendering) with
-10 gates ahead of the skier, 3 to 4 of them detected per frame, as in a run.
+Synthetic frames come from the renderer of the perception tests (``tests/perception/synth.py``: a slalom of
+alternating red/blue gates, with distractors and obstacles beside the course, sensor noise and blur), rendered
+once before timing. Real frames are pybullet renders saved by ``autoski.frames.record_frames`` along a generated
+course skied by the closed loop with oracle perception (5 gates, 3 obstacles, 8 skier-like distractors; or
+``--dataset DIR``, any saved-frames dataset). They are timed two ways: as ``autoski perceive`` meets them (each
+frame decoded from its PNG right before its detection, the decoding not timed: the frame is in the cache, as a
+frame just rendered is in the closed loop), and preloaded (every frame decoded first, then all detected in a
+loop: each frame comes from main memory). The tracker runs on detections made from the truth (no rendering)
+with 10 gates ahead of the skier, 3 to 4 of them detected per frame, as in a run.
 
-Usage: python benchmarks/bench_perception.py [--frames N] [--repeats R]
+Usage: python benchmarks/bench_perception.py [--frames N] [--repeats R] [--dataset DIR]
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import importlib.util
 import json
 import math
 import sys
+import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
@@ -82,6 +88,59 @@ def bench_detector(cfg: Config, n_frames: int, repeats: int, clutter: bool) -> d
             "gates_per_frame": round(n_gates / (repeats * len(frames)), 2)}
 
 
+def _record(out: Path, seed: int) -> Path:
+    from autoski.autonomy import Autonomy
+    from autoski.config import replace_path
+    from autoski.frames import record_frames
+    from sim.course import GeneratorSpec, generate_course
+
+    config = replace_path(replace_path(Config(), "perception.mode", "oracle"), "sim.distractors", 8)
+    record_frames(generate_course(seed, GeneratorSpec(gates=5, obstacles=3)), config, seed, out, Autonomy(),
+                  every=1, augment_kinds=(), coco=False, progress=False)
+    return out
+
+
+def bench_detector_real(cfg: Config, root: Path, repeats: int) -> dict[str, Any]:
+    """Frames per second on a saved dataset, three ways: ``frames_per_s`` as ``perceive`` meets the frames (each
+    decoded right before its detection) with each frame's best time over the repeats (robust to other load on
+    the machine); ``frames_per_s_pass``, the best whole pass so met; ``frames_per_s_preloaded``, the best pass
+    over frames decoded beforehand (from main memory)."""
+    from perception.dataset import Dataset
+    from perception.labels import camera_pose_s
+
+    ds = Dataset(root)
+    m = ds.manifest
+    camera = PinholeCamera(m.width_px, m.height_px, m.fx_px, m.fy_px, m.cx_px, m.cy_px)
+    det = GateDetector(camera, cfg.perception.gate, cfg.perception.detector)
+    frames = [(f.image, camera_pose_s(f.label), f.label.t_s) for f in ds.frames()]
+    paths = [root / "frames" / f"{i:06d}.png" for i in ds.indices()]
+    for img, pose, t in frames[:20]:
+        det.detect(img, pose, t)
+    best = np.full(len(frames), np.inf)
+    warm = cold = 0.0
+    n_gates = 0
+    for _ in range(repeats):
+        busy = 0.0
+        for k, (path, (_, pose, t)) in enumerate(zip(paths, frames, strict=True)):
+            bgr = cv2.imread(str(path))
+            assert bgr is not None, path
+            rgb = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)  # decoded as the reader does
+            t0 = time.perf_counter()
+            n_gates += len(det.detect(rgb, pose, t).gates)
+            dt = time.perf_counter() - t0
+            busy += dt
+            best[k] = min(best[k], dt)
+        warm = max(warm, len(frames) / busy)
+        t0 = time.perf_counter()
+        for img, pose, t in frames:
+            det.detect(img, pose, t)
+        cold = max(cold, len(frames) / (time.perf_counter() - t0))
+    return {"frames_per_s": round(len(frames) / float(best.sum()), 1), "frames_per_s_pass": round(warm, 1),
+            "frames_per_s_preloaded": round(cold, 1), "median_us": round(float(np.median(best)) * 1e6, 1),
+            "p90_us": round(float(np.percentile(best, 90)) * 1e6, 1), "frames": len(frames),
+            "gates_per_frame": round(n_gates / (repeats * len(frames)), 2), "dataset": str(root)}
+
+
 def _detection(skier: Pose2D, x_w: float, y_w: float, width: float, color: GateColor,
                rng: np.random.Generator) -> GateDetection:
     poles = []
@@ -135,16 +194,21 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--updates", type=int, default=2000)
+    ap.add_argument("--dataset", metavar="DIR", help="a saved-frames dataset (default: record one)")
+    ap.add_argument("--seed", type=int, default=12, help="course seed of the recorded dataset")
     args = ap.parse_args()
-    cv2.setNumThreads(1)
     cfg = Config()
-    result = {
-        "detector_clean": bench_detector(cfg, args.frames, args.repeats, clutter=False),
-        "detector_cluttered": bench_detector(cfg, args.frames, args.repeats, clutter=True),
-        "tracker_10_tracks": bench_tracker(cfg, args.updates),
-        "cv2_threads": cv2.getNumThreads(),
-        "target": {"detector_frames_per_s": 2000, "tracker_median_update_us": 200},
-    }
+    with tempfile.TemporaryDirectory(prefix="bench-perception-") as tmp:
+        root = Path(args.dataset) if args.dataset else _record(Path(tmp) / "frames", args.seed)
+        cv2.setNumThreads(1)
+        result = {
+            "detector_real": bench_detector_real(cfg, root, args.repeats),
+            "detector_clean": bench_detector(cfg, args.frames, args.repeats, clutter=False),
+            "detector_cluttered": bench_detector(cfg, args.frames, args.repeats, clutter=True),
+            "tracker_10_tracks": bench_tracker(cfg, args.updates),
+            "cv2_threads": cv2.getNumThreads(),
+            "target": {"detector_frames_per_s": 2000, "tracker_median_update_us": 200},
+        }
     print(json.dumps(result, indent=2))
 
 

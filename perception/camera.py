@@ -130,12 +130,40 @@ def intersect_plane(origin_s_m: FloatArray, rays_s: FloatArray, height_m: float 
 class FrameGeometry:
     """Plain-float projection helpers for one camera pose (fast per-blob arithmetic in the detector)."""
 
-    __slots__ = ("cx", "cy", "fx", "fy", "ox", "oy", "oz", "r")
+    __slots__ = ("cx", "cy", "fx", "fy", "ox", "oy", "oz", "r", "up", "xh", "yh")
 
     def __init__(self, camera: PinholeCamera, pose: CameraPose) -> None:
         self.fx, self.fy, self.cx, self.cy = camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px
         self.r = tuple(float(v) for row in pose.rotation_s_c for v in row)  # row-major R_s_c
         self.ox, self.oy, self.oz = (float(v) for v in pose.position_s_m)
+        # gravity up in S and the horizontal heading frame: xh the skis' direction levelled, yh = up x xh
+        ux, uy, uz = (float(v) for v in pose.up_s)
+        n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if not n > 0.5 or uz / n < 0.5:
+            raise ValueError(f"camera pose: implausible gravity up {pose.up_s} (S's z is the snow normal)")
+        ux, uy, uz = ux / n, uy / n, uz / n
+        self.up: Vec3 = (ux, uy, uz)
+        hx, hy, hz = 1.0 - ux * ux, -ux * uy, -ux * uz  # x_S minus its component along up
+        m = math.sqrt(hx * hx + hy * hy + hz * hz)
+        self.xh: Vec3 = (hx / m, hy / m, hz / m)
+        self.yh: Vec3 = (uy * self.xh[2] - uz * self.xh[1], uz * self.xh[0] - ux * self.xh[2],
+                         ux * self.xh[1] - uy * self.xh[0])
+
+    def level(self, x: float, y: float, z: float) -> Vec2:
+        """Horizontal offsets (along the levelled heading, to its left) of a point of S from the S origin."""
+        xh, yh = self.xh, self.yh
+        return (x * xh[0] + y * xh[1] + z * xh[2], x * yh[0] + y * yh[1] + z * yh[2])
+
+    def unlevel(self, gx: float, gy: float) -> Vec3:
+        """The point of the snow plane z_S = 0 whose horizontal offsets (``level``) are (gx, gy)."""
+        xh, yh, up = self.xh, self.yh, self.up
+        t = -(gx * xh[2] + gy * yh[2]) / up[2]
+        return (gx * xh[0] + gy * yh[0] + t * up[0], gx * xh[1] + gy * yh[1] + t * up[1], 0.0)
+
+    def foot(self, x: float, y: float, z: float, height_m: float) -> Vec3:
+        """The point ``height_m`` below (x, y, z) along gravity."""
+        up = self.up
+        return (x - height_m * up[0], y - height_m * up[1], z - height_m * up[2])
 
     def ray(self, u: float, v: float) -> Vec3:
         """Unit ray in S through pixel (u, v)."""

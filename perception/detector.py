@@ -4,27 +4,35 @@ Pipeline (DESIGN.md section 5). Blobs are found at half resolution (the frame 2x
 the pixels, half the noise) and measured on full-resolution patches, so the whole-frame work is a handful
 of OpenCV calls and the per-blob work is plain floats:
 
-1. HSV of the half-resolution frame; gate-colour masks: red (hue near 0 deg, both ends of the hue circle)
-   and blue, each with saturation and value floors; dark and green masks for obstacles.
-2. Contours of each gate mask. Cheap rejections first: area, the blob's top must look up at panel height
-   within range, coarse size/elevation ranges. A near panel carries its pole as a thin appendage: an
-   opening splits it off and gives the pole's side and foot pixel.
-3. Sub-pixel measurement on the full-resolution patch: colour-excess weights (B - max(R, G) for blue,
-   R - max(G, B) for red; linear in pixel coverage, signed so noise does not bias them) over the blob's
-   support; weighted area and centroid are exact under anti-aliasing and blur, and the weighted second
-   moments fit a parallelogram (the projected panel: height along the image of the S vertical, a sheared
-   horizontal edge) plus an unknown isotropic blur.
+1. HSV of the half-resolution frame; gate-colour masks (single-channel thresholds): red (hue near 0 deg,
+   both ends of the hue circle) and blue, each with saturation and value floors; dark-grey and green masks
+   for obstacles.
+2. Contours of each gate mask. A near panel carries its pole as a thin appendage: an opening splits it off
+   and gives the pole's side and foot pixel. Cheap rejections from the half-resolution blob before any
+   full-resolution work: area, shape (a pole fragment is thin), coarse size range, and a dark grey patch
+   right below it (a skier-like distractor's legs under its jacket).
+3. Sub-pixel measurement on the full-resolution patch: colour-excess weights (R - (G + B) / 2 for red,
+   B - (R + G) / 2 for blue; linear in pixel coverage, signed so noise does not bias them) over the blob's
+   support; weighted area and centroid are exact under anti-aliasing and blur, the weighted second moments
+   fit a parallelogram (the projected panel: its height along the image of the vertical, a sheared
+   horizontal edge), and the height itself comes from a tent-weighted band across the panel's middle, which
+   neither the pole strip at its outer edge nor the pole's stubs reach (hard-edged renders too).
 4. Range along the centroid ray from the panel's apparent height (0.75 m), fused (inverse variance) with
-   the ray's elevation (the panel centre is 1.375 m above the snow) and, where the pole's foot is seen,
-   the foot back-projected onto the local snow plane z_S = 0. A panel whose size and elevation ranges
-   disagree is not a panel (a skier-like distractor carries its colour lower than a panel does); nor is one
-   standing on something dark when its ranges are doubtful (the distractor's dark lower half).
+   the ray's elevation (the panel centre is 1.375 m above the snow) and, where the pole's foot is seen, the
+   foot back-projected onto the local snow plane z_S = 0. The snow between the skier and a gate lies off that
+   plane (bumps, slope changes: ``height_sigma_m`` plus ``terrain_tilt_sigma_deg`` per metre), so beyond a
+   few metres the size dominates. A panel whose size range puts its centre far off panel height is not a
+   panel. Gates stand vertical: "up" is the camera pose's ``up_s`` (gravity; the snow normal leans downhill by
+   the slope), the foot of a pole lies ``panel centre height`` below its panel along it, and ground
+   positions are horizontal offsets in the heading frame (``FrameGeometry.level``).
 5. Pairing: two panels of one colour whose outer edges (the poles) stand a plausible gate width apart on
    the snow. A panel cut by the image border, or beside a bigger blob of the other colour (hidden in part),
    only vouches for its partner's side; unpaired whole panels become one-pole detections, their side from
    the pole appendage or from a cut partner, else UNKNOWN.
 6. Obstacles: dark low-saturation blobs (rocks; squat, not under a gate colour) and green blobs (trees),
-   their lowest point back-projected onto the snow, radius from the apparent width (half resolution).
+   measured on their full-resolution pixels: range from the apparent size (apex and front foot of a dome or
+   cone of the configured height, independent of the snow's height there) fused with the foot on the snow
+   plane, which wins when the size is the outlier (two obstacles merged in the image); radius from the width.
 
 Covariances grow with range: along the ray from the fused range variance, across it from the pixel noise.
 Set ``rejections`` to a list to collect why blobs were dropped (debugging).
@@ -62,6 +70,10 @@ U8Image = npt.NDArray[np.uint8]  # frames given to the detector
 
 _KERNEL2 = np.ones((2, 2), np.uint8)
 _KERNEL3 = np.ones((3, 3), np.uint8)
+_KERNEL5 = np.ones((5, 5), np.uint8)
+_ARANGE = np.arange(4096, dtype=np.float32)
+_ZERO3 = np.zeros(3, np.uint8)
+_SIZE_OUTLIER_SIGMAS = 0.75  # an obstacle's size range this far off its snow-plane range is not trusted
 
 
 @dataclass(slots=True)
@@ -118,21 +130,27 @@ class GateDetector:
         self.cfg = cfg
         self._to_hsv = cv2.COLOR_RGB2HSV if cfg.input_order == "rgb" else cv2.COLOR_BGR2HSV
         self._rgb = cfg.input_order == "rgb"
+        # colour-excess weights (1 x 3 transforms of the frame's channel order)
+        red_w, blue_w = [1.0, -0.5, -0.5], [-0.5, -0.5, 1.0]
+        if not self._rgb:
+            red_w, blue_w = red_w[::-1], blue_w[::-1]
+        self._excess = {GateColor.RED: np.array([red_w], np.float32), GateColor.BLUE: np.array([blue_w], np.float32)}
         self._s_min = round(cfg.saturation_min * 255.0)
         self._v_min = round(cfg.value_min * 255.0)
-        r = round(cfg.red_hue_max_deg / 2.0)
-        self._not_red = (r + 1, 179 - r)  # OpenCV hue is 0..179 (degrees / 2)
+        self._red_hue = round(cfg.red_hue_max_deg / 2.0)  # OpenCV hue is 0..179 (degrees / 2)
         self._blue = (round(cfg.blue_hue_min_deg / 2.0), round(cfg.blue_hue_max_deg / 2.0))
         self._green = (round(cfg.tree_hue_min_deg / 2.0), round(cfg.tree_hue_max_deg / 2.0))
-        sv_lo = (self._s_min, self._v_min)
-        self._red_lo = (np.array([0, *sv_lo], np.uint8), np.array([r, 255, 255], np.uint8))
-        self._red_hi = (np.array([180 - r, *sv_lo], np.uint8), np.array([180, 255, 255], np.uint8))
-        self._blue_lo = np.array([self._blue[0], *sv_lo], np.uint8)
-        self._blue_hi = np.array([self._blue[1], 255, 255], np.uint8)
         self._dark_v = round(cfg.dark_value_max * 255.0)
-        self._rock_s = round(cfg.rock_saturation_max * 255.0)
-        self._tree_s = round(cfg.tree_saturation_min * 255.0)
+        self._legs_hi = np.full(3, max(0, round(cfg.legs_value_max * 255.0) - 1), np.uint8)
+        self._rock_s = round(cfg.rock_saturation_max * 255.0)  # rocks: dark and at most this saturated
+        self._tree_s = round(cfg.tree_saturation_min * 255.0)  # trees: green and at least this saturated
+        self._obstacle_hsv = {
+            ObstacleKind.ROCK: (np.array([0, 0, 0], np.uint8), np.array([255, self._rock_s, self._dark_v], np.uint8)),
+            ObstacleKind.TREE: (np.array([self._green[0], self._tree_s, 0], np.uint8),
+                                np.array([self._green[1], 255, 255], np.uint8)),
+        }
         self._sigma_theta = cfg.pixel_sigma_px / camera.fx_px
+        self._tilt = math.tan(math.radians(cfg.terrain_tilt_sigma_deg))
         self._center_height = gate.panel_bottom_m + 0.5 * gate.panel_height_m
         self.rejections: list[str] | None = None  # set to a list to collect why blobs were rejected
 
@@ -148,22 +166,23 @@ class GateDetector:
         # blobs are found at half resolution (area-averaged: quarter the cost, half the noise) and measured on
         # full-resolution patches
         small = cv2.resize(image, (W // 2, H // 2), interpolation=cv2.INTER_LINEAR)  # = 2x2 mean
-        h, s, v = cv2.split(cv2.cvtColor(small, self._to_hsv))
-        _, s_ok = cv2.threshold(s, self._s_min - 1, 255, cv2.THRESH_BINARY)
-        _, v_ok = cv2.threshold(v, self._v_min - 1, 255, cv2.THRESH_BINARY)
-        sv = cv2.bitwise_and(s_ok, v_ok)
-        red = cv2.subtract(sv, cv2.inRange(h, *self._not_red))
-        blue = cv2.bitwise_and(sv, cv2.inRange(h, *self._blue))
-        _, dark = cv2.threshold(v, self._dark_v, 255, cv2.THRESH_BINARY_INV)
+        hsv = cv2.cvtColor(small, self._to_hsv)
+        # single-channel thresholds (much cheaper than 3-channel inRange)
+        hue, sat, val = cv2.extractChannel(hsv, 0), cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
+        sv = cv2.bitwise_and(cv2.threshold(sat, self._s_min - 1, 255, cv2.THRESH_BINARY)[1],
+                             cv2.threshold(val, self._v_min - 1, 255, cv2.THRESH_BINARY)[1])
+        red = cv2.bitwise_and(sv, cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
+                                                 cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1]))
+        blue = cv2.bitwise_and(sv, cv2.inRange(hue, *self._blue))
         panels: list[_Panel] = []
         for color, mask, other in ((GateColor.RED, red, blue), (GateColor.BLUE, blue, red)):
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for cnt in contours:
-                panel = self._panel(color, cnt, mask, other, image, dark, geo)
+                panel = self._panel(color, cnt, mask, other, image, geo)
                 if panel is not None:
                     panels.append(panel)
         gates = self._pair(panels, geo)
-        obstacles = self._obstacles(h, s, dark, cv2.bitwise_or(red, blue), geo)
+        obstacles = self._obstacles(hue, sat, val, red, blue, image, geo)
         return Detections(t_s=t_s, camera=camera_pose, gates=tuple(gates), obstacles=tuple(obstacles))
 
     def _reject(self, reason: str) -> _Panel | None:
@@ -174,7 +193,7 @@ class GateDetector:
 
     # ---------------------------------------------------------------------------------------------
     def _panel(self, color: GateColor, cnt: MatLike, mask: MatLike, other: MatLike,
-               image: U8Image, dark: MatLike, geo: FrameGeometry) -> _Panel | None:
+               image: U8Image, geo: FrameGeometry) -> _Panel | None:
         """One half-resolution blob to a panel measured at full resolution, or None (reason in ``rejections``)."""
         cfg = self.cfg
         x, y, w, h = cv2.boundingRect(cnt)
@@ -192,12 +211,11 @@ class GateDetector:
             near = cv2.countNonZero(other[max(0, y - r):y + h + r, max(0, x - r):x + w + r])
             occluded = near > cv2.countNonZero(mask[y:y + h, x:x + w])
         touches_lr = touches_left or touches_right or occluded
-        # coarse: the box's upper part (a near panel's blob may carry its pole below) must look up at a panel's
-        # height within range
+        # the image of the S vertical at the blob
         ray = geo.ray(2.0 * x + w - 0.5, 2.0 * y + h - 0.5)
-        if not geo.at_height(ray, self._center_height) < 2.0 * cfg.max_range_m:
-            return self._reject("coarse elevation")
-        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], 0.0, 0.0, 1.0)
+        if ray[2] < -0.9:
+            return self._reject("coarse elevation")  # looks steeply down at the snow
+        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], *geo.up)
         g = math.hypot(gu, gv)
         if g < 1e-9:
             return self._reject("vertical")
@@ -226,14 +244,21 @@ class GateDetector:
                 if float(down[i]) > 1.1 * size and abs(side_off) > 0.2 * size:
                     pole_side = PoleSide.LEFT if side_off < 0 else PoleSide.RIGHT
                     base_u, base_v = 2.0 * (x + float(xs[i])) + 0.5, 2.0 * (y + float(ys[i])) + 1.5
-        # coarse ranges from the half-resolution blob: drop far blobs and skier-like distractors cheaply
+        # coarse geometry from the half-resolution blob: drop pole fragments, far blobs and skier-like
+        # distractors before the full-resolution measurement
         mc = cv2.moments(core, True)
         if mc["m00"] >= 4:
             cu_, cv2_ = 2.0 * (x + mc["m10"] / mc["m00"]) + 0.5, 2.0 * (y + mc["m01"] / mc["m00"]) + 0.5
             c_dd = 4.0 * (du * du * mc["mu20"] + 2 * du * dv * mc["mu11"] + dv * dv * mc["mu02"]) / mc["m00"]
-            coarse = self._ranges(geo, geo.ray(cu_, cv2_), g, math.sqrt(12.0 * c_dd + 4.0))
-            if coarse is None or coarse[4] > 2.0 * cfg.range_consistency or coarse[0] > 1.5 * cfg.max_range_m:
+            c_nn = 4.0 * (nu * nu * mc["mu20"] + 2 * nu * nv * mc["mu11"] + nv * nv * mc["mu02"]) / mc["m00"]
+            h_c, a_c = math.sqrt(12.0 * c_dd + 4.0), math.sqrt(12.0 * c_nn + 4.0)
+            if not touches_lr and h_c > 1.3 * cfg.max_aspect * a_c:
+                return self._reject("coarse shape")
+            lam_c, _, _, gap_c = self._ranges(geo, geo.ray(cu_, cv2_), g, h_c, 2.0)
+            if gap_c > 2.0 * cfg.range_consistency or lam_c > 1.15 * cfg.max_range_m:
                 return self._reject("coarse range")
+            if self._dark_below(image, cu_, cv2_, du, dv, h_c, a_c):
+                return self._reject("dark below")
         measured = self._measure(color, image, core, x, y, du, dv, nu, nv)
         if measured is None:
             return self._reject("measure")
@@ -245,29 +270,13 @@ class GateDetector:
         elif h_px / a < 0.5 * cfg.min_aspect:
             return self._reject("shape (cut)")
         ray = geo.ray(u, v)
-        ranges = self._ranges(geo, ray, g, h_px)
-        if ranges is None:
-            return self._reject("below panel height")
-        lam_s, sig_s, lam_e, sig_e, gap = ranges
+        lam_s, lam, sig, gap = self._ranges(geo, ray, g, h_px)
         if self.rejections is not None:
-            self.rejections.append(f"lam_s={lam_s:.2f} lam_e={lam_e:.2f}")
-        if gap > cfg.range_consistency * (0.7 if touches_lr else 1.0):
+            self.rejections.append(f"lam_s={lam_s:.2f} lam={lam:.2f} gap={gap:.2f}")
+        if gap > cfg.range_consistency:
             return self._reject("range inconsistent")  # not a panel at panel height (e.g. a skier-like distractor)
-        if touches_lr:
-            lam, sig = lam_e, sig_e  # a cut panel's size says little; its centroid still sits at mid-height
-        else:
-            w_s, w_e = 1.0 / (sig_s * sig_s), 1.0 / (sig_e * sig_e)
-            lam = (lam_s * w_s + lam_e * w_e) / (w_s + w_e)
-            sig = 1.0 / math.sqrt(w_s + w_e)
-        # standing on something dark (a distractor's lower half) with a doubtful range: not a panel
-        hw = max(1, int(0.12 * a))  # half resolution
-        hh = max(1, int(0.08 * h_px))
-        iu, iv = int(0.5 * (u - du * 0.75 * h_px)), int(0.5 * (v - dv * 0.75 * h_px))
-        if (gap > 0.5 * cfg.range_consistency and iv - hh >= 0 and iv + hh < Hs and iu - hw >= 0
-                and iu + hw < Ws):
-            below_dark = cv2.mean(dark[iv - hh:iv + hh + 1, iu - hw:iu + hw + 1])[0] / 255.0
-            if below_dark > cfg.max_dark_below:
-                return self._reject("dark below")
+        if mc["m00"] < 4 and self._dark_below(image, u, v, du, dv, h_px, a):
+            return self._reject("dark below")
         range_source = RangeSource.PANEL
         if pole_side is not PoleSide.UNKNOWN:
             base_ray = geo.ray(base_u, base_v)
@@ -279,7 +288,7 @@ class GateDetector:
                 lam_from_base = lam_b * zb / zc
                 sin_b = abs(base_ray[2])
                 sig_b = math.hypot(lam_b * lam_b / max(geo.oz, 1e-3) * 2.0 * self._sigma_theta,
-                                   cfg.height_sigma_m / max(sin_b, 1e-3))
+                                   self._terrain_sigma(lam_b) / max(sin_b, 1e-3))
                 w0, w1 = 1.0 / (sig * sig), 1.0 / (sig_b * sig_b)
                 lam = (lam * w0 + lam_from_base * w1) / (w0 + w1)
                 sig = 1.0 / math.sqrt(w0 + w1)
@@ -293,61 +302,63 @@ class GateDetector:
             return self._reject("depth")
         eu = 0.5 * (a * nu + b * du)
         ev = 0.5 * (a * nv + b * dv)
-        ground_left = self._edge_ground(geo, u - eu, v - ev, depth, zcam)
-        ground_right = self._edge_ground(geo, u + eu, v + ev, depth, zcam)
+        ch = self._center_height
+        ground_left = self._edge_ground(geo, u - eu, v - ev, depth, zcam, ch)
+        ground_right = self._edge_ground(geo, u + eu, v + ev, depth, zcam, ch)
+        foot = geo.foot(pc[0], pc[1], pc[2], ch)
+        ground_center = geo.level(*foot)
         if pole_side is PoleSide.UNKNOWN:
-            bu_, bv_, _ = geo.project(pc[0], pc[1], 0.0)
+            bu_, bv_, _ = geo.project(*foot)
             base_px = (bu_, bv_)
         else:
             base_px = (base_u, base_v)
         box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
         return _Panel(color, u, v, nu, nv, eu, ev, h_px, box, touches_lr, touches_left, touches_right, lam, sig,
-                      depth, ground_left, ground_right, (pc[0], pc[1]), pole_side, base_px, range_source,
-                      math.hypot(pc[0], pc[1]))
+                      depth, ground_left, ground_right, ground_center, pole_side, base_px, range_source,
+                      math.hypot(*ground_center))
 
     def _measure(self, color: GateColor, image: U8Image, core: MatLike, x: int, y: int, du: float, dv: float,
                  nu: float, nv: float) -> tuple[float, float, float, float, float, float] | None:
-        """Sub-pixel panel geometry from full-resolution colour-excess weights (B - max(R, G) for blue,
-        R - max(G, B) for red; linear in pixel coverage) over the blob's support.
+        """Sub-pixel panel geometry from full-resolution colour-excess weights (R - (G + B) / 2 for red,
+        B - (R + G) / 2 for blue: linear in pixel coverage, signed so that noise is not clipped into a bias)
+        over the blob's support, less the background level.
 
         Weighted moments: the area and centroid are exact under anti-aliasing and blur; the covariance is the
         parallelogram's plus an unknown isotropic blur c. With (a, b) the horizontal edge in the (n, d) basis
         and h the height along d: S_nn = a^2/12 + c, S_nd = a b / 12, S_dd = (b^2 + h^2)/12 + c, area = h a,
-        which solves for a^2 in closed form. Returns (u, v, h_px, a_px, b_px, area_px2)."""
+        which solves for a^2 in closed form. The height itself comes from a band across the panel's middle
+        (see below). Returns (u, v, h_px, a_px, b_px, area_px2)."""
         H, W = image.shape[:2]
+        ch, cw = core.shape
         x0, y0 = max(0, 2 * x - 3), max(0, 2 * y - 3)
-        x1, y1 = min(W, 2 * (x + core.shape[1]) + 3), min(H, 2 * (y + core.shape[0]) + 3)
-        c0, c1, c2 = cv2.split(image[y0:y1, x0:x1])
-        r_, g_, b_ = (c0, c1, c2) if self._rgb else (c2, c1, c0)
-        # signed (16-bit) so that noise around zero is not clipped into a bias
-        if color is GateColor.RED:
-            excess = cv2.subtract(r_, cv2.max(g_, b_), dtype=cv2.CV_16S)
-        else:
-            excess = cv2.subtract(b_, cv2.max(r_, g_), dtype=cv2.CV_16S)
-        big = cv2.resize(core, (2 * core.shape[1], 2 * core.shape[0]), interpolation=cv2.INTER_NEAREST)
-        full = np.zeros((y1 - y0, x1 - x0), np.uint8)
-        full[2 * y - y0:2 * y - y0 + big.shape[0], 2 * x - x0:2 * x - x0 + big.shape[1]] = big
-        inner = cv2.erode(full, _KERNEL3)
+        x1, y1 = min(W, 2 * (x + cw) + 3), min(H, 2 * (y + ch) + 3)
+        excess = cv2.transform(image[y0:y1, x0:x1].astype(np.float32), self._excess[color])
+        # the blob's full-resolution mask in the patch
+        big = cv2.resize(core, (2 * cw, 2 * ch), interpolation=cv2.INTER_NEAREST)
+        full = cv2.copyMakeBorder(big, 2 * y - y0, y1 - 2 * (y + ch), 2 * x - x0, x1 - 2 * (x + cw),
+                                  cv2.BORDER_CONSTANT, value=0)
+        # the colour's level from pixels well inside the blob (its half-resolution border pixels may be mixed);
+        # a blob too small for that takes its strongest pixel
+        inner = cv2.erode(full, _KERNEL5)
         support = cv2.dilate(full, _KERNEL3)
-        if cv2.countNonZero(inner) < 2:
-            inner = full
-        level = cv2.mean(excess, mask=inner)[0]
-        outside = cv2.bitwise_not(support)
-        bg = cv2.mean(excess, mask=outside)[0] if cv2.countNonZero(outside) else 0.0
+        level = (cv2.mean(excess, mask=inner)[0] if cv2.countNonZero(inner) >= 2
+                 else cv2.minMaxLoc(excess, mask=full)[1])
+        n_out = support.size - cv2.countNonZero(support)
+        if n_out:
+            bg = (cv2.sumElems(excess)[0] - cv2.mean(excess, mask=support)[0] * (support.size - n_out)) / n_out
+        else:
+            bg = 0.0
         bg = min(bg, 0.25 * level)
         span = level - bg
         if span < 12.0:
             return None
-        # moments of (excess - bg) over the support: those of the masked excess minus bg times the support's
-        me = cv2.moments(cv2.bitwise_and(excess, excess, mask=support))
-        ms = cv2.moments(support, True)
-        m00 = me["m00"] - bg * ms["m00"]
+        wts = cv2.subtract(excess, np.array([bg]), mask=support)  # zero outside the support
+        m = cv2.moments(wts)
+        m00 = m["m00"]
         if m00 <= 0.0:
             return None
-        mu, mv = (me["m10"] - bg * ms["m10"]) / m00, (me["m01"] - bg * ms["m01"]) / m00
-        cuu = (me["m20"] - bg * ms["m20"]) / m00 - mu * mu
-        cvv = (me["m02"] - bg * ms["m02"]) / m00 - mv * mv
-        cuv = (me["m11"] - bg * ms["m11"]) / m00 - mu * mv
+        mu, mv = m["m10"] / m00, m["m01"] / m00
+        cuu, cvv, cuv = m["mu20"] / m00, m["mu02"] / m00, m["mu11"] / m00
         area = m00 / span
         u, v = x0 + mu, y0 + mv
         s_nn = nu * nu * cuu + 2 * nu * nv * cuv + nv * nv * cvv
@@ -359,45 +370,90 @@ class GateDetector:
         if a2 <= 0.25:
             return None
         a = math.sqrt(a2)
-        return u, v, area / a, a, 12.0 * s_nd / a, area
+        b = 12.0 * s_nd / a
+        # the height along d from a tent-weighted band across the panel's middle (following d), where neither
+        # the pole strip at the outer edge nor the pole's stubs above and below the panel enter:
+        # sum_p tent(s_n) w_p = h * span * hb (the tent's integral), exactly per row for a tent whose half-width
+        # is a whole number k of pixels along the dominant image axis (a partition of unity). With
+        # tent = 1 - min(|s_n| / hb, 1), the sum is m00 - sum_p min(|s_n| / hb, 1) w_p.
+        k = max(1, int(0.25 * a))
+        hb = k * max(abs(nu), abs(nv))
+        ph, pw = wts.shape
+        t = np.add.outer((_ARANGE[:ph] - np.float32(mv)) * np.float32(nv / hb),
+                         (_ARANGE[:pw] - np.float32(mu)) * np.float32(nu / hb))
+        np.abs(t, out=t)
+        np.minimum(t, np.float32(1.0), out=t)
+        h = (m00 - float(np.vdot(t, wts))) / (span * hb)
+        if h <= 0.5:
+            return None
+        return u, v, h, a, b, area
 
-    def _ranges(self, geo: FrameGeometry, ray: tuple[float, float, float], g: float,
-                h_px: float) -> tuple[float, float, float, float, float] | None:
-        """(lam_size, sigma, lam_elevation, sigma, relative gap) along ``ray``; None when the ray never reaches
-        the panel centre's height."""
+    def _dark_below(self, image: U8Image, u: float, v: float, du: float, dv: float, h_px: float, a_px: float) -> bool:
+        """Whether a panel centred at (u, v), ``h_px`` tall and ``a_px`` wide stands on something dark and grey (a
+        skier-like distractor's legs): more than ``max_dark_below`` of the full-resolution pixels from 0.55 to
+        0.95 panel heights below its centre, across its middle 40 %, are darker than ``legs_value_max``, and
+        their mean colour is less saturated than ``legs_saturation_max`` (snow, sky, a pole, a farther panel, a
+        green tree behind are not)."""
+        bu, bv = u - du * 0.75 * h_px, v - dv * 0.75 * h_px
+        hu, hv = max(0.5, 0.2 * a_px), 0.2 * h_px
+        c0, c1 = int(bu - hu + 0.5), int(bu + hu + 0.5) + 1
+        r0, r1 = int(bv - hv + 0.5), int(bv + hv + 0.5) + 1
+        H, W = image.shape[:2]
+        if not (0 <= c0 < c1 <= W and 0 <= r0 < r1 <= H):
+            return False
+        patch = image[r0:r1, c0:c1]
+        dark = cv2.inRange(patch, _ZERO3, self._legs_hi)  # every channel below legs_value_max
+        if not cv2.countNonZero(dark) > self.cfg.max_dark_below * dark.size:
+            return False
+        mean = cv2.mean(patch, mask=dark)  # their mean colour: grey, or (a tree) green; averaged against noise
+        hi, lo = max(mean[:3]), min(mean[:3])
+        return hi <= 0.0 or hi - lo <= self.cfg.legs_saturation_max * hi
+
+    def _terrain_sigma(self, distance_m: float) -> float:
+        """Sigma of the snow's height at ``distance_m`` off the local plane z_S = 0 (bumps, slope changes)."""
+        return self.cfg.height_sigma_m + distance_m * self._tilt
+
+    def _ranges(self, geo: FrameGeometry, ray: tuple[float, float, float], g: float, h_px: float,
+                size_scale: float = 1.0) -> tuple[float, float, float, float]:
+        """(lam_size, lam, sigma, gap) along ``ray``: the range from the panel's apparent height, fused (inverse
+        variance) with its elevation (the panel centre stands ``panel_bottom + panel_height / 2`` above the snow,
+        which lies off the local plane by ``_terrain_sigma``), and how many sigmas the centre the size range
+        places lies off that height (a skier-like distractor carries its colour lower than a panel does)."""
         cfg = self.cfg
         lam_s = self.gate.panel_height_m * g / h_px
-        sig_s = lam_s * 1.5 * cfg.pixel_sigma_px / h_px
-        lam_e = geo.at_height(ray, self._center_height)
-        if not math.isfinite(lam_e):
-            return None
-        dz = self._center_height - geo.oz
-        sin_e = abs(ray[2])
-        cos_e = math.sqrt(max(0.0, 1.0 - sin_e * sin_e))
-        sig_e = math.hypot(lam_e * lam_e * cos_e / abs(dz) * self._sigma_theta, cfg.height_sigma_m / sin_e)
-        return lam_s, sig_s, lam_e, sig_e, abs(lam_s - lam_e) / lam_s
+        sig_s = size_scale * lam_s * 1.5 * cfg.pixel_sigma_px / h_px
+        rz = ray[2]
+        dz = self._center_height * geo.up[2] - geo.oz
+        sig_z = math.hypot(self._terrain_sigma(lam_s), lam_s * self._sigma_theta)
+        gap = abs(lam_s * rz - dz) / math.hypot(sig_z, sig_s * rz)
+        w_s, w_e = 1.0 / (sig_s * sig_s), rz * rz / (sig_z * sig_z)
+        lam = (lam_s * w_s + dz * rz / (sig_z * sig_z)) / (w_s + w_e)
+        return lam_s, lam, 1.0 / math.sqrt(w_s + w_e), gap
 
     @staticmethod
-    def _edge_ground(geo: FrameGeometry, u: float, v: float, depth: float,
-                     zcam: tuple[float, float, float]) -> Vec2:
+    def _edge_ground(geo: FrameGeometry, u: float, v: float, depth: float, zcam: tuple[float, float, float],
+                     height_m: float) -> Vec2:
+        """Horizontal offsets of the foot, ``height_m`` below along gravity, of the point at pixel (u, v) and
+        camera depth ``depth``."""
         r = geo.ray(u, v)
         cz = zcam[0] * r[0] + zcam[1] * r[1] + zcam[2] * r[2]
         mu = depth / cz if cz > 1e-6 else depth
-        return (geo.ox + mu * r[0], geo.oy + mu * r[1])
+        return geo.level(*geo.foot(geo.ox + mu * r[0], geo.oy + mu * r[1], geo.oz + mu * r[2], height_m))
 
     # ---------------------------------------------------------------------------------------------
     def _pole(self, p: _Panel, side: PoleSide, geo: FrameGeometry) -> PoleDetection:
         ground = p.ground_left if side is PoleSide.LEFT else p.ground_right
         if side is PoleSide.UNKNOWN:
             ground = p.ground_center
-        dx, dy = ground[0] - geo.ox, ground[1] - geo.oy
+        cx, cy = geo.level(geo.ox, geo.oy, geo.oz)
+        dx, dy = ground[0] - cx, ground[1] - cy
         rng = math.hypot(dx, dy)
         across = max(self.cfg.lateral_sigma_m, rng * self._sigma_theta * 2.0)
         cov = _cov_along_across(dx, dy, max(p.sigma_lam, self.cfg.lateral_sigma_m), across)
         if side is not PoleSide.UNKNOWN and p.pole_side is side:
             base_px = p.base_px
         else:
-            bu, bv, _ = geo.project(ground[0], ground[1], 0.0)
+            bu, bv, _ = geo.project(*geo.unlevel(ground[0], ground[1]))
             base_px = (bu, bv)
         return PoleDetection(side=side, ground_s_m=ground, cov_s_m2=cov, range_m=math.hypot(ground[0], ground[1]),
                              range_source=p.range_source, base_px=base_px, panel_box_px=p.box,
@@ -471,23 +527,26 @@ class GateDetector:
         return out
 
     # ---------------------------------------------------------------------------------------------
-    def _obstacles(self, h: MatLike, s: MatLike, dark: MatLike, colored: MatLike,
+    def _obstacles(self, hue: MatLike, sat: MatLike, val: MatLike, red: MatLike, blue: MatLike, image: U8Image,
                    geo: FrameGeometry) -> list[ObstacleDetection]:
         """Rocks (dark, unsaturated, squat, not under a gate colour) and trees (green), at half resolution."""
-        _, low_s = cv2.threshold(s, self._rock_s, 255, cv2.THRESH_BINARY_INV)
-        rock = cv2.bitwise_and(dark, low_s)
-        _, tree_s = cv2.threshold(s, self._tree_s - 1, 255, cv2.THRESH_BINARY)
-        tree = cv2.bitwise_and(cv2.inRange(h, *self._green), tree_s)
+        rock = cv2.bitwise_and(cv2.threshold(val, self._dark_v, 255, cv2.THRESH_BINARY_INV)[1],
+                               cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
+        tree = cv2.bitwise_and(cv2.inRange(hue, *self._green),
+                               cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
+        colored = cv2.bitwise_or(red, blue)
         out: list[ObstacleDetection] = []
         for kind, mask in ((ObstacleKind.ROCK, rock), (ObstacleKind.TREE, tree)):
+            if not cv2.countNonZero(mask):
+                continue
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for cnt in contours:
-                det = self._obstacle(kind, cnt, colored, geo)
+                det = self._obstacle(kind, cnt, mask, colored, image, geo)
                 if det is not None:
                     out.append(det)
         return out
 
-    def _obstacle(self, kind: ObstacleKind, cnt: MatLike, colored: MatLike,
+    def _obstacle(self, kind: ObstacleKind, cnt: MatLike, mask: MatLike, colored: MatLike, image: U8Image,
                   geo: FrameGeometry) -> ObstacleDetection | None:
         cfg = self.cfg
         x, y, w, h = cv2.boundingRect(cnt)
@@ -496,53 +555,99 @@ class GateDetector:
             return None  # too small, or its foot is below the image
         if cv2.contourArea(cnt) * 4 < 0.5 * cfg.min_obstacle_area_px:
             return None
+        if kind is ObstacleKind.ROCK and y >= 2 and cv2.countNonZero(colored[y - 2:y, x:x + w]):
+            return None  # a gate colour right on top: a skier-like distractor's legs (checked again below)
         if not geo.at_height(geo.ray(2.0 * x + w, 2.0 * (y + h) - 0.5), 0.0) < cfg.max_range_m:
             return None  # the foot is not on the snow within range
         cu, cv_ = 2.0 * x + w, 2.0 * y + h  # full-resolution box centre
         ray = geo.ray(cu, cv_)
-        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], 0.0, 0.0, 1.0)
+        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], *geo.up)
         g = math.hypot(gu, gv)
         if g < 1e-9:
             return None
         du, dv = gu / g, gv / g
-        pts = cnt.reshape(-1, 2) * 2.0 + 0.5  # full-resolution pixel centres
-        proj = pts @ np.array([[du, -dv], [dv, du]])  # columns: up, side
-        up, side = proj[:, 0], proj[:, 1]
-        i_lo = int(np.argmin(up))
-        lo = float(up[i_lo])
-        bu, bv = float(pts[i_lo, 0]) - du, float(pts[i_lo, 1]) - dv  # the contour runs on the blob
-        height_px = float(up.max()) - lo + 2.0
-        width_px = float(side.max() - side.min()) + 2.0
-        base_ray = geo.ray(bu, bv)
-        lam = geo.at_height(base_ray, 0.0)
-        if not lam < cfg.max_range_m:
+        nu, nv = -dv, du
+        # the blob's extent along the image of the vertical (d) and across it (n), at full resolution
+        H, W = image.shape[:2]
+        x0, y0 = max(0, 2 * x - 2), max(0, 2 * y - 2)
+        x1, y1 = min(W, 2 * (x + w) + 2), min(H, 2 * (y + h) + 2)
+        lo_hi = self._obstacle_hsv[kind]
+        sel = cv2.inRange(cv2.cvtColor(image[y0:y1, x0:x1], self._to_hsv), *lo_hi)
+        # only this blob's pixels (grown by one): a gate pole or another obstacle in the box does not count
+        big = cv2.resize(mask[y:y + h, x:x + w], (2 * w, 2 * h), interpolation=cv2.INTER_NEAREST)
+        own = cv2.dilate(cv2.copyMakeBorder(big, 2 * y - y0, y1 - 2 * (y + h), 2 * x - x0, x1 - 2 * (x + w),
+                                            cv2.BORDER_CONSTANT, value=0), _KERNEL3)
+        ys, xs = np.nonzero(cv2.bitwise_and(sel, own))
+        if ys.size < 3:
             return None
-        gx, gy = geo.ox + lam * base_ray[0], geo.oy + lam * base_ray[1]
-        hx, hy = base_ray[0], base_ray[1]
-        hn = math.hypot(hx, hy)
-        if hn < 1e-9:
+        sd = (xs + x0) * du + (ys + y0) * dv  # along "up"
+        sn = (xs + x0) * nu + (ys + y0) * nv  # along "right"
+        foot_d, top_d = float(sd.min()) - 0.5, float(sd.max()) + 0.5
+        left_n, right_n = float(sn.min()) - 0.5, float(sn.max()) + 0.5
+        mid_n = 0.5 * (left_n + right_n)
+        height_px, width_px = top_d - foot_d, right_n - left_n
+        foot = geo.ray(mid_n * nu + foot_d * du, mid_n * nv + foot_d * dv)
+        top = geo.ray(mid_n * nu + top_d * du, mid_n * nv + top_d * dv)
+        side_l = geo.ray(left_n * nu + foot_d * du, left_n * nv + foot_d * dv)
+        side_r = geo.ray(right_n * nu + foot_d * du, right_n * nv + foot_d * dv)
+        up = geo.up
+        sf = foot[0] * up[0] + foot[1] * up[1] + foot[2] * up[2]  # sines of the rays' elevations
+        st = top[0] * up[0] + top[1] * up[1] + top[2] * up[2]
+        tan_f = -sf / math.sqrt(max(1e-12, 1.0 - sf * sf))  # depressions below the horizontal
+        tan_t = -st / math.sqrt(max(1e-12, 1.0 - st * st))
+        w_ang = math.dist(side_l, side_r)  # the angle across the blob (chord of unit rays)
+        # range from the apparent size, whatever the snow's height there: a dome or cone of height H and radius
+        # r at horizontal distance D has its foot (the front of its base) at D - r and its apex at D, so with the
+        # camera c above its base, (D - r) tan_f = c and D tan_t = c - H; with 2 r = w_ang D,
+        # D = H / (tan_f - tan_t - w_ang tan_f / 2)
+        size_h = cfg.obstacle_height_m if kind is ObstacleKind.ROCK else cfg.tree_height_m
+        den = tan_f - tan_t - 0.5 * w_ang * tan_f
+        if not (den > 1e-6 and tan_f > 0.0):
             return None
-        hx, hy = hx / hn, hy / hn
-        lat = geo.image_direction(gx, gy, 0.0, -hy, hx, 0.0)
-        ver = geo.image_direction(gx, gy, 0.0, 0.0, 0.0, 1.0)
-        width_m = width_px / max(math.hypot(*lat), 1e-9)
-        height_m = height_px / max(math.hypot(*ver), 1e-9)
+        d_size = size_h / den
+        # pixel noise at both ends, and the shape (heights vary) at 8 %
+        sig_size = d_size * math.hypot(1.5 * cfg.pixel_sigma_px * 2.0 / max(height_px, 1.0), 0.08)
+        # the foot back-projected onto the local snow plane, off by the snow's height there
+        lam_f = geo.at_height(foot, 0.0)
+        fh = geo.level(foot[0], foot[1], foot[2])
+        fhn = math.hypot(*fh)
+        if fhn < 1e-9:
+            return None
+        hx, hy = fh[0] / fhn, fh[1] / fhn
+        d_cam = d_size
+        sig = sig_size
+        radius = 0.5 * w_ang * d_size
+        if math.isfinite(lam_f):
+            d_plane = lam_f * fhn + radius
+            sig_plane = self._terrain_sigma(d_plane) / tan_f + lam_f * self._sigma_theta * 2.0
+            if abs(d_size - d_plane) > _SIZE_OUTLIER_SIGMAS * math.hypot(sig_size, sig_plane):
+                # the size is the outlier (two obstacles merged in the image, one partly hidden): the snow plane's
+                # error is bounded by the terrain
+                d_cam, sig = d_plane, sig_plane
+            else:
+                w0, w1 = 1.0 / (sig_size * sig_size), 1.0 / (sig_plane * sig_plane)
+                d_cam = (d_size * w0 + d_plane * w1) / (w0 + w1)
+                sig = 1.0 / math.sqrt(w0 + w1)
+            radius = 0.5 * w_ang * d_cam
+        if not 0.0 < d_cam < cfg.max_range_m:
+            return None
+        width_m = 2.0 * radius
+        if self.rejections is not None:
+            self.rejections.append(f"{kind.value} d_size={d_size:.2f} d={d_cam:.2f} w={width_m:.2f} "
+                                   f"aspect={height_px / width_px:.2f}")
         if kind is ObstacleKind.ROCK:
-            if not (0.1 <= height_m <= 2.5 * cfg.obstacle_height_m and 0.15 <= width_m <= 4.0
-                    and height_m <= 1.5 * width_m):
+            if not (0.15 <= width_m <= 4.0 and height_px <= cfg.rock_max_aspect * width_px):
                 return None
             # a dark part under a gate colour is a skier-like distractor's legs, not a rock
             tu, tv = int(0.5 * (cu + du * (0.5 * height_px + 3.0))), int(0.5 * (cv_ + dv * (0.5 * height_px + 3.0)))
             if 0 <= tv < Hs and 0 <= tu < Ws and colored[max(0, tv - 1):tv + 2, max(0, tu - 1):tu + 2].any():
                 return None
-        elif not (0.5 <= height_m <= 6.0 and 0.2 <= width_m <= 5.0):
+        elif not 0.2 <= width_m <= 5.0:
             return None
-        radius = 0.5 * width_m
-        cx, cy = gx + radius * hx, gy + radius * hy
-        sin_b = max(abs(base_ray[2]), 1e-3)
-        along = math.hypot(cfg.height_sigma_m / sin_b, lam * lam / max(geo.oz, 1e-3) * 2.0 * self._sigma_theta)
-        across = max(cfg.lateral_sigma_m, 2.0 * lam * self._sigma_theta) + 0.3 * radius
+        ox, oy = geo.level(geo.ox, geo.oy, geo.oz)
+        cx, cy = ox + d_cam * hx, oy + d_cam * hy
+        across = max(cfg.lateral_sigma_m, 2.0 * d_cam * self._sigma_theta) + 0.3 * radius
         box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
         return ObstacleDetection(kind=kind, box_px=box, ground_s_m=(cx, cy), radius_m=radius,
-                                 cov_s_m2=_cov_along_across(hx, hy, along + 0.3 * radius, across),
+                                 cov_s_m2=_cov_along_across(hx, hy, sig + 0.3 * radius, across),
                                  range_m=math.hypot(cx, cy))

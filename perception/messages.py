@@ -89,13 +89,20 @@ class Pose2D:
 
 @dataclass(frozen=True)
 class CameraPose:
-    """The camera optical frame C in S: ``rotation_s_c`` maps C vectors to S, ``position_s_m`` is C's origin."""
+    """The camera optical frame C in S: ``rotation_s_c`` maps C vectors to S, ``position_s_m`` is C's origin.
+
+    ``up_s`` is the gravity "up" direction in S (unit). S's z is the snow normal, which on a slope leans
+    downhill from the vertical by the slope angle; gates stand vertical, and positions on the ground are
+    reported as horizontal offsets in the heading frame (what ``Pose2D`` maps to W). Default: the snow normal
+    (a level slope)."""
 
     position_s_m: Vec3
     rotation_s_c: Mat3
+    up_s: Vec3 = (0.0, 0.0, 1.0)
 
     @staticmethod
-    def from_quaternion_xyzw(position_s_m: Vec3, quaternion_xyzw: tuple[float, float, float, float]) -> CameraPose:
+    def from_quaternion_xyzw(position_s_m: Vec3, quaternion_xyzw: tuple[float, float, float, float],
+                             up_s: Vec3 = (0.0, 0.0, 1.0)) -> CameraPose:
         x, y, z, w = quaternion_xyzw
         n = math.sqrt(x * x + y * y + z * z + w * w)
         if not n > 0.0:
@@ -106,7 +113,7 @@ class CameraPose:
             (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
         )
-        return CameraPose(tuple(float(v) for v in position_s_m), rot)  # type: ignore[arg-type]
+        return CameraPose(tuple(float(v) for v in position_s_m), rot, up_s)  # type: ignore[arg-type]
 
     def quaternion_xyzw(self) -> tuple[float, float, float, float]:
         """The rotation as a unit quaternion (x, y, z, w) with w >= 0."""

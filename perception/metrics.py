@@ -95,7 +95,7 @@ class GateMatch:
     range_m: float  # the truth's range (the detection's when unmatched)
     center_error_m: float
     pole_errors_m: tuple[float, ...]  # for each detected pole, distance to its true pole
-    range_error_m: float  # detected minus true centre range
+    range_error_m: float  # detected minus true centre range (one-pole detections: pole range)
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,7 @@ class FrameScore:
     matches: tuple[GateMatch, ...]
     missed_gate_ids: tuple[int, ...]  # scored truths no detection matched
     scored_gate_ids: tuple[int, ...]
+    missed_ranges_m: tuple[float, ...] = ()  # the ranges of the missed truths, in the same order
 
     @property
     def true_positives(self) -> int:
@@ -171,12 +172,22 @@ def score_gate_frame(detections: Sequence[GateDetection], truths: Sequence[GateT
                 errs.append(math.dist(p.ground_s_m, t.left_pole_s_m))
             elif p.side is PoleSide.RIGHT:
                 errs.append(math.dist(p.ground_s_m, t.right_pole_s_m))
-        center_err = math.dist(d.center_s_m, t.center_s_m) if d.extent is GateExtent.BOTH_POLES else math.nan
-        matches.append(GateMatch(i, outcome, t.gate_id, t.range_m, center_err, tuple(errs),
-                                 d.range_m - t.range_m))
+        if d.extent is GateExtent.BOTH_POLES:
+            center_err = math.dist(d.center_s_m, t.center_s_m)
+            range_err = d.range_m - t.range_m
+        else:  # one pole: its range against its true pole's (the nearer one when its side is unknown)
+            center_err = math.nan
+            p = d.poles[0]
+            if p.side is PoleSide.UNKNOWN:
+                ref = min((t.left_pole_s_m, t.right_pole_s_m), key=lambda q: math.dist(p.ground_s_m, q))
+            else:
+                ref = t.left_pole_s_m if p.side is PoleSide.LEFT else t.right_pole_s_m
+            range_err = math.hypot(*p.ground_s_m) - math.hypot(*ref)
+        matches.append(GateMatch(i, outcome, t.gate_id, t.range_m, center_err, tuple(errs), range_err))
     scored = [j for j, t in enumerate(truths) if _scored(t, criteria)]
-    missed = tuple(truths[j].gate_id for j in scored if j not in matched_truths)
-    return FrameScore(tuple(matches), missed, tuple(truths[j].gate_id for j in scored))
+    missed = [j for j in scored if j not in matched_truths]
+    return FrameScore(tuple(matches), tuple(truths[j].gate_id for j in missed),
+                      tuple(truths[j].gate_id for j in scored), tuple(truths[j].range_m for j in missed))
 
 
 @dataclass(frozen=True)
@@ -193,18 +204,30 @@ class DetectionSummary:
     median_abs_range_error_m: float
 
 
-def summarize(frames: Iterable[FrameScore], error_max_range_m: float = math.inf) -> DetectionSummary:
-    """Precision, recall, F1 over frames; position errors of true positives within ``error_max_range_m``."""
+def summarize(frames: Iterable[FrameScore], error_max_range_m: float = math.inf,
+              range_bin_m: tuple[float, float] | None = None) -> DetectionSummary:
+    """Precision, recall, F1 over frames; position errors of true positives within ``error_max_range_m``.
+
+    With ``range_bin_m`` = (lo, hi) only what lies in lo <= range < hi counts: true positives and misses by
+    the truth's range, false positives by the detection's."""
+    lo, hi = range_bin_m if range_bin_m is not None else (-math.inf, math.inf)
     tp = fp = fn = 0
     center: list[float] = []
     pole: list[float] = []
     rng: list[float] = []
     for f in frames:
-        tp += f.true_positives
-        fp += f.false_positives
-        fn += f.false_negatives
+        if range_bin_m is None:
+            tp += f.true_positives
+            fp += f.false_positives
+            fn += f.false_negatives
+        else:
+            fn += sum(lo <= r < hi for r in f.missed_ranges_m)
+            for m in f.matches:
+                if lo <= m.range_m < hi:
+                    tp += m.outcome is MatchOutcome.TRUE_POSITIVE
+                    fp += m.outcome is MatchOutcome.FALSE_POSITIVE
         for m in f.matches:
-            if m.outcome is MatchOutcome.TRUE_POSITIVE and m.range_m <= error_max_range_m:
+            if m.outcome is MatchOutcome.TRUE_POSITIVE and m.range_m <= error_max_range_m and lo <= m.range_m < hi:
                 if not math.isnan(m.center_error_m):
                     center.append(m.center_error_m)
                 pole.extend(m.pole_errors_m)
@@ -230,7 +253,8 @@ class ObstacleFrameScore:
 
 def score_obstacle_frame(detections: Sequence[ObstacleDetection], truths: Sequence[ObstacleTruth],
                          criteria: MatchCriteria = MatchCriteria()) -> ObstacleFrameScore:
-    """Obstacles matched by kind and distance like gates; unscored truth is ignored."""
+    """Obstacles matched by kind and distance like gates; unscored truth is ignored, and so are unmatched
+    detections beyond ``max_range_m + detection_margin_m``."""
     cost = np.full((len(detections), len(truths)), _BIG)
     for i, d in enumerate(detections):
         for j, t in enumerate(truths):
@@ -241,9 +265,9 @@ def score_obstacle_frame(detections: Sequence[ObstacleDetection], truths: Sequen
     pairs = dict(_assign(cost))
     tp = fp = 0
     errs: list[float] = []
-    for i in range(len(detections)):
+    for i, d in enumerate(detections):
         if i not in pairs:
-            fp += 1
+            fp += d.range_m <= criteria.max_range_m + criteria.detection_margin_m  # far ones are ignored
         elif _scored(truths[pairs[i]], criteria):
             tp += 1
             errs.append(cost[i, pairs[i]])

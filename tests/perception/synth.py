@@ -2,7 +2,8 @@
 
 Draws the scene of DESIGN.md section 4 with perception's own camera projection, so that the labels
 are exact: snow below the horizon (shaded), a gradient sky above, gates (two 4 cm poles, 0.5 x 0.75 m
-panels from 1.0 m, hanging toward the other pole, red/blue), rocks, trees and skier-like distractors.
+panels from 1.0 m, hanging toward the other pole, red/blue), rocks (the simulator's domes), trees and
+skier-like distractors.
 Polygons are painted far to near at 4x resolution and area-averaged down (anti-aliasing), then the
 optional degradations: exposure gain, Gaussian blur, pixel noise, occluding patches.
 
@@ -284,11 +285,13 @@ def render(camera: PinholeCamera, cam: CameraPose, skier: Pose2D, scene: Scene,
             continue
         ang = np.linspace(0, 2 * math.pi, 24, endpoint=False)
         if o.kind is ObstacleKind.ROCK:
-            pts = [[o.x_m + o.radius_m * math.cos(a), o.y_m + o.radius_m * math.sin(a), 0.0] for a in ang]
-            pts += [[o.x_m + 0.8 * o.radius_m * math.cos(a), o.y_m + 0.8 * o.radius_m * math.sin(a), 0.35]
+            # the simulator's dome (sim/scene.py): rings at r (snow) and 0.7 r (0.7 H) and an apex at H = 0.5 m,
+            # sunk 5 cm into the snow
+            pts = [[o.x_m + 0.957 * o.radius_m * math.cos(a), o.y_m + 0.957 * o.radius_m * math.sin(a), 0.0]
+                   for a in ang]
+            pts += [[o.x_m + 0.7 * o.radius_m * math.cos(a), o.y_m + 0.7 * o.radius_m * math.sin(a), 0.30]
                     for a in ang]
-            pts += [[o.x_m + 0.35 * o.radius_m * math.cos(a), o.y_m + 0.35 * o.radius_m * math.sin(a), 0.5]
-                    for a in ang]
+            pts.append([o.x_m, o.y_m, 0.45])
             painter.add_hull(np.asarray(pts), _shade(ROCK, 0.95))
         else:
             pts = [[o.x_m + o.radius_m * math.cos(a), o.y_m + o.radius_m * math.sin(a), 0.0] for a in ang]
