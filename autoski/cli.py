@@ -21,7 +21,7 @@ EXIT_BAD_INPUT = 2
 
 # command groups that live in their own modules; each has register(subparsers, parser_class), and the
 # function it sets as ``func`` takes the parsed args and returns the exit code (ConfigError -> exit 2)
-_COMMAND_MODULES: tuple[str, ...] = ()
+_COMMAND_MODULES: tuple[str, ...] = ("autoski.batch.cli", "autoski.perceive")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -151,6 +151,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         telemetry = TelemetryHook(address, every=config.sim.control_hz // config.camera.hz)
         hooks.append(telemetry)
         closers.append(telemetry.close)
+
+    if args.rerun:
+        try:
+            from autoski.rerun_log import RerunLog
+
+            log = RerunLog(Path(args.rerun), course, config, autonomy)
+        except ImportError:
+            raise ConfigError("--rerun", "--rerun", "needs rerun-sdk: pip install -e '.[viz]'") from None
+        hooks.append(log)
+        closers.append(log.close)
 
     def on_tick(result: StepResult, info: DriverInfo) -> None:
         for hook in hooks:
@@ -286,6 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--torso", choices=["locked", "controlled"], help="controller.torso")
     run.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode")
     run.add_argument("--video", action="store_true", help="write camera.mp4 (trunk camera with detections, tracks)")
+    run.add_argument("--rerun", metavar="FILE.rrd", help="log frames, detections, tracks, track and scalars for Rerun")
     run.add_argument("--udp", metavar="HOST:PORT", help="stream telemetry at the camera rate (host 127.0.0.1 default)")
     run.set_defaults(func=cmd_run)
 

@@ -439,14 +439,23 @@ class DetectorConfig:
                                    doc="largest gap between the height a panel's size range puts its centre at and "
                                        "the panel-centre height, in sigmas (skier-like distractors)")
     max_dark_below: float = fld(0.5, lo=0.0, hi=1.0,
-                                doc="largest dark fraction right below a panel (skier-like distractors)")
+                                doc="largest fraction of dark grey pixels right below a panel (skier-like distractors)")
+    legs_value_max: float = fld(0.3, lo=0.01, hi=1.0,
+                                doc="HSV value (0..1) below which a pixel under a panel is dark (a distractor's legs)")
+    legs_saturation_max: float = fld(0.5, lo=0.0, hi=1.0,
+                                     doc="saturation (0..1) of the dark pixels' mean colour below which they are "
+                                         "grey (legs; a tree behind is green)")
     dark_value_max: float = fld(0.5, lo=0.05, hi=0.95, doc="HSV value (0..1) below which a pixel is dark")
-    rock_saturation_max: float = fld(0.6, lo=0.05, hi=1.0, doc="dark pixels less saturated than this are rock")
+    rock_saturation_max: float = fld(0.45, lo=0.05, hi=1.0, doc="dark pixels less saturated than this are rock")
     tree_hue_min_deg: float = fld(70.0, lo=30.0, hi=180.0, unit="deg")
     tree_hue_max_deg: float = fld(170.0, lo=60.0, hi=200.0, unit="deg")
     tree_saturation_min: float = fld(0.35, lo=0.05, hi=1.0)
     min_obstacle_area_px: int = fld(24, lo=1, hi=10000, unit="px")
-    obstacle_height_m: float = fld(0.5, lo=0.05, hi=5.0, unit="m", doc="rock height assumed for plausibility")
+    obstacle_height_m: float = fld(0.45, lo=0.05, hi=5.0, unit="m",
+                                   doc="rock height assumed for its range from its apparent size")
+    tree_height_m: float = fld(1.95, lo=0.2, hi=30.0, unit="m",
+                               doc="tree height assumed for its range from its apparent size")
+    rock_max_aspect: float = fld(1.2, lo=0.1, hi=10.0, doc="rock blob height/width in the image, upper bound")
     pixel_sigma_px: float = fld(0.35, lo=0.01, hi=5.0, unit="px", doc="edge/centroid localisation noise")
     height_sigma_m: float = fld(0.06, lo=0.0, hi=1.0, unit="m",
                                 doc="gate base off the local snow plane (bumps, slope change), 1 sigma at zero range")
@@ -564,6 +573,9 @@ class PlannerConfig:
                                          "int kappa^2 dx")
     lookahead_gates: int = fld(2, lo=1, hi=5, doc="upcoming gates the line is planned through")
     horizon_extension_m: float = fld(6.0, lo=0.0, hi=50.0, unit="m", doc="line planned past the last gate")
+    end_heading_weight_1pm: float = fld(0.0, lo=0.0, hi=1.0e4, unit="1/m",
+                                        doc="cost of the line's slope^2 at its end (past the last gate in view), "
+                                            "against int kappa^2 dx: the line leaves that gate turning back")
     max_horizon_m: float = fld(45.0, lo=5.0, hi=200.0, unit="m", doc="longest planned line")
     grid_step_m: float = fld(0.5, lo=0.1, hi=2.0, unit="m", doc="spacing of the line's nodes along W x")
     curvature_rate_weight_m2: float = fld(4.0, lo=0.0, hi=1000.0, unit="m^2",

@@ -12,18 +12,143 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from autoski.config import Config
+from autoski.config import Config, OracleConfig
 from perception.camera import PinholeCamera
 from perception.detector import GateDetector
-from perception.messages import CameraPose, Detections, ObstacleKind, PerceptionSource, Pose2D, TrackList
+from perception.messages import (
+    CameraPose,
+    Detections,
+    GateTrack,
+    ObstacleEstimate,
+    ObstacleKind,
+    PerceptionSource,
+    Pose2D,
+    TrackList,
+)
 from perception.oracle import OracleObstacles, OracleSource, TruthGate
 from perception.tracker import GateTracker
 from sim.course import Course
-from sim.messages import StepResult
+from sim.messages import CameraFrame, StepResult
+
+
+class OracleFusion:
+    """The oracle's reports fused into tracks: gates and obstacles are static in W, so each id's position
+    (and gate width) is the inverse-variance weighted mean of its reports so far.
+
+    The oracle draws fresh noise every report (sigma = position_sigma_m + position_sigma_per_m * range,
+    about 0.25 m at 20 m); unfused, the planner's passage windows and keep-out discs jumped by that much
+    between replans and the line and obstacle sides flip-flopped. Vision's tracker (a Kalman filter per
+    gate) does the same for its tracks.
+    """
+
+    def __init__(self, cfg: OracleConfig) -> None:
+        self._cfg = cfg
+        self._gates: dict[int, tuple[float, float, float, float, float]] = {}  # id: (sum w, w x, w y, ww, ww w)
+        self._obstacles: dict[int, tuple[float, float, float, float]] = {}  # id: (sum w, w x, w y, w r)
+        self._obstacle_seen_s: dict[int, float] = {}
+        self._last: tuple[TrackList, TrackList] | None = None  # (report, fused): a report is fused once
+
+    def fuse(self, tracks: TrackList, obstacles: tuple[ObstacleEstimate, ...], odometry: Pose2D) -> TrackList:
+        if self._last is not None and self._last[0] is tracks:
+            return replace(self._last[1], obstacles=self._fuse_obstacles(obstacles, odometry))
+        fused_list = TrackList(t_s=tracks.t_s, source=tracks.source, tracks=self._fuse_gates(tracks),
+                               obstacles=self._fuse_obstacles(obstacles, odometry))
+        self._last = (tracks, fused_list)
+        return fused_list
+
+    def _fuse_gates(self, tracks: TrackList) -> tuple[GateTrack, ...]:
+        fused: list[GateTrack] = []
+        for tr in tracks.tracks:
+            if tr.last_seen_s < tracks.t_s:  # not reported now (dropout, out of view): keep the fused estimate
+                prev = self._gates.get(tr.track_id)
+            else:
+                sw, sx, sy, swd, sd = self._gates.get(tr.track_id, (0.0, 0.0, 0.0, 0.0, 0.0))
+                w = 1.0 / max(tr.cov_w[0][0], 1e-9)
+                wd = 1.0 / max(tr.cov_w[2][2], 1e-9)
+                prev = (sw + w, sx + w * tr.center_w_m[0], sy + w * tr.center_w_m[1], swd + wd, sd + wd * tr.width_m)
+                self._gates[tr.track_id] = prev
+            if prev is None:
+                fused.append(tr)
+                continue
+            sw, sx, sy, swd, sd = prev
+            v, vd = 1.0 / sw, 1.0 / swd
+            fused.append(replace(tr, center_w_m=(sx / sw, sy / sw), width_m=sd / swd,
+                                 cov_w=((v, 0.0, 0.0), (0.0, v, 0.0), (0.0, 0.0, vd))))
+        return tuple(fused)
+
+    def _fuse_obstacles(self, obstacles: tuple[ObstacleEstimate, ...],
+                        odometry: Pose2D) -> tuple[ObstacleEstimate, ...]:
+        obs: list[ObstacleEstimate] = []
+        for ob in obstacles:
+            acc = self._obstacles.get(ob.obstacle_id)
+            if acc is None or ob.last_seen_s > self._obstacle_seen_s.get(ob.obstacle_id, -math.inf):
+                self._obstacle_seen_s[ob.obstacle_id] = ob.last_seen_s
+                rng_m = math.hypot(ob.center_w_m[0] - odometry.x_m, ob.center_w_m[1] - odometry.y_m)
+                sigma = self._cfg.position_sigma_m + self._cfg.position_sigma_per_m * rng_m
+                w = 1.0 / max(sigma * sigma, 1e-9)
+                sw, sx, sy, sr = acc or (0.0, 0.0, 0.0, 0.0)
+                acc = (sw + w, sx + w * ob.center_w_m[0], sy + w * ob.center_w_m[1], sr + w * ob.radius_m)
+                self._obstacles[ob.obstacle_id] = acc
+            sw, sx, sy, sr = acc
+            obs.append(replace(ob, center_w_m=(sx / sw, sy / sw), radius_m=sr / sw))
+        return tuple(obs)
+
+
+LINE_OF_SIGHT_GAP_M = 3.0  # obstacle estimates of one kind this close along W x ...
+LATERAL_GAP_M = 0.5  # ... and this close across it are one obstacle seen at several ranges
+
+
+def merge_obstacle_chains(obstacles: tuple[ObstacleEstimate, ...]) -> tuple[ObstacleEstimate, ...]:
+    """Vision's obstacle ranges come from apparent size; one tree or rock seen from far to near becomes a
+    chain of estimates strung out along the line of sight (seed 101: one tree as six discs over 10 m, the line
+    swerving around all of them and missing the next gate). Same-kind estimates closer than the gaps above are
+    merged (single linkage): the hits-weighted centre, the largest radius, the lowest id."""
+    if len(obstacles) < 2:
+        return obstacles
+    parent = list(range(len(obstacles)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, a in enumerate(obstacles):
+        for j in range(i + 1, len(obstacles)):
+            b = obstacles[j]
+            if (a.kind == b.kind and abs(a.center_w_m[0] - b.center_w_m[0]) <= LINE_OF_SIGHT_GAP_M
+                    and abs(a.center_w_m[1] - b.center_w_m[1]) <= LATERAL_GAP_M):
+                parent[root(j)] = root(i)
+    groups: dict[int, list[ObstacleEstimate]] = {}
+    for i, ob in enumerate(obstacles):
+        groups.setdefault(root(i), []).append(ob)
+    merged: list[ObstacleEstimate] = []
+    for members in groups.values():
+        if len(members) == 1:
+            merged.append(members[0])
+            continue
+        w = [max(m.hits, 1) for m in members]
+        sw = float(sum(w))
+        cx = sum(wi * m.center_w_m[0] for wi, m in zip(w, members)) / sw
+        cy = sum(wi * m.center_w_m[1] for wi, m in zip(w, members)) / sw
+        first = min(members, key=lambda m: m.obstacle_id)
+        merged.append(replace(first, center_w_m=(cx, cy), radius_m=max(m.radius_m for m in members),
+                              hits=int(sw), last_seen_s=max(m.last_seen_s for m in members)))
+    return tuple(sorted(merged, key=lambda m: m.obstacle_id))
+
+
+def camera_pose_s(frame: CameraFrame) -> CameraPose:
+    """The camera's pose in the skier frame S as perception reads it, with gravity's up direction in S
+    (the snow normal leans downhill on a slope; gates stand vertical)."""
+    up = frame.rotation_s @ frame.rotation_w[2, :]
+    return CameraPose(position_s_m=(float(frame.position_s[0]), float(frame.position_s[1]), float(frame.position_s[2])),
+                      rotation_s_c=tuple(tuple(float(v) for v in row) for row in frame.rotation_s),  # type: ignore[arg-type]
+                      up_s=(float(up[0]), float(up[1]), float(up[2])))
 
 
 class PerceptionPipeline:
@@ -44,6 +169,7 @@ class PerceptionPipeline:
             self._oracle = OracleSource(truth, pc.oracle, rng)
             self._oracle_obstacles = OracleObstacles(
                 [(o.x_m, o.y_m, o.radius_m, ObstacleKind(o.kind)) for o in course.obstacles], pc.oracle, rng)
+            self._fusion = OracleFusion(pc.oracle)
         else:
             camera = PinholeCamera.from_config(config.camera)
             self._detector = GateDetector(camera, pc.gate, pc.detector)
@@ -61,16 +187,15 @@ class PerceptionPipeline:
             true_pose = Pose2D(truth.x_m, truth.y_m, truth.heading_rad)
             tracks = self._oracle.update(obs.t_s, true_pose, odometry)
             obstacles = self._oracle_obstacles.update(obs.t_s, true_pose, odometry)
-            tracks = TrackList(t_s=tracks.t_s, source=tracks.source, tracks=tracks.tracks, obstacles=obstacles)
+            tracks = self._fusion.fuse(tracks, obstacles, odometry)
         else:
             frame = obs.frame
             assert frame is not None
-            pose = CameraPose(position_s_m=tuple(float(v) for v in frame.position_s),  # type: ignore[arg-type]
-                              rotation_s_c=tuple(tuple(float(v) for v in row) for row in frame.rotation_s))  # type: ignore[arg-type]
-            det = self._detector.detect(frame.rgb, pose, frame.t_s)
+            det = self._detector.detect(frame.rgb, camera_pose_s(frame), frame.t_s)
             self.last_detections = det
             self.detections += len(det.gates)
             tracks = self._tracker.update(det, odometry)
+            tracks = replace(tracks, obstacles=merge_obstacle_chains(tracks.obstacles))
         self._busy_s += time.perf_counter() - t0
         for tr in tracks.confirmed():
             d = min(math.hypot(tr.center_w_m[0] - gx, tr.center_w_m[1] - gy) for gx, gy in self._gates) \

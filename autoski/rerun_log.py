@@ -20,9 +20,10 @@ import numpy as np
 
 from autoski.autonomy import Autonomy
 from autoski.config import Config
+from autoski.perception_pipeline import camera_pose_s
 from autoski.runner import DriverInfo
 from perception.camera import PinholeCamera
-from perception.messages import CameraPose, GateColor, Pose2D
+from perception.messages import GateColor, Pose2D
 from sim.course import Course
 from sim.messages import StepResult
 
@@ -93,8 +94,7 @@ class RerunLog:
                                                    array_format=rr.Box2DFormat.XYXY, colors=[(90, 90, 90)]))
         odo = ob.odometry
         pose = Pose2D(odo.x_m, odo.y_m, odo.heading_rad)
-        cam = CameraPose(position_s_m=tuple(float(v) for v in frame.position_s),  # type: ignore[arg-type]
-                         rotation_s_c=tuple(tuple(float(v) for v in r) for r in frame.rotation_s))  # type: ignore[arg-type]
+        cam = camera_pose_s(frame)
         pts, labels = [], []
         for t in self.autonomy.tracks.confirmed():
             sx, sy = pose.to_skier(t.center_w_m)

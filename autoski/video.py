@@ -18,9 +18,10 @@ from numpy.typing import NDArray
 
 from autoski.autonomy import Autonomy
 from autoski.config import Config
+from autoski.perception_pipeline import camera_pose_s
 from autoski.runner import DriverInfo
 from perception.camera import PinholeCamera
-from perception.messages import CameraPose, Detections, GateColor, Pose2D
+from perception.messages import Detections, GateColor, Pose2D
 from sim.messages import StepResult
 
 BGR = {GateColor.RED: (40, 40, 230), GateColor.BLUE: (230, 80, 40)}
@@ -99,8 +100,7 @@ class CameraRecorder:
             detections = pipeline.last_detections if pipeline.mode == "vision" else None
             odo = result.observation.odometry
             pose = Pose2D(odo.x_m, odo.y_m, odo.heading_rad)
-            cam = CameraPose(position_s_m=tuple(float(v) for v in frame.position_s),  # type: ignore[arg-type]
-                             rotation_s_c=tuple(tuple(float(v) for v in r) for r in frame.rotation_s))  # type: ignore[arg-type]
+            cam = camera_pose_s(frame)
             for t in self.autonomy.tracks.confirmed():
                 sx, sy = pose.to_skier(t.center_w_m)
                 uv, depth = self.camera.project(cam, np.array([[sx, sy, 0.0]]))

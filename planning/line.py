@@ -92,12 +92,13 @@ class LineSettings:
     max_horizon_m: float
     passage_weight_1pm3: float
     min_window_margin_m: float
+    end_heading_weight_1pm: float = 0.0
 
     @staticmethod
     def from_config(pc: PlannerConfig) -> LineSettings:
         return LineSettings(pc.grid_step_m, pc.curvature_rate_weight_m2, pc.max_slope_deg, pc.max_obstacles,
                             pc.side_hysteresis, pc.curvature_excess_weight, pc.max_horizon_m, pc.passage_weight_1pm3,
-                            pc.min_window_margin_m)
+                            pc.min_window_margin_m, pc.end_heading_weight_1pm)
 
 
 @dataclass(frozen=True)
@@ -237,6 +238,9 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
     sec3 = (1.0 + s0 * s0) ** 1.5
     fixed = np.array([y0 - h * s0 + 0.5 * h * h * start.kappa_1pm * sec3, y0])  # behind the start, the start
     P = _hessian(n, h, settings.curvature_rate_weight_m2).copy()
+    if settings.end_heading_weight_1pm > 0.0 and n >= FIXED_NODES + 2:
+        # the line ends along the fall line (W x): past the last gate in view the next one lies across it
+        P[n - 2:, n - 2:] += settings.end_heading_weight_1pm / (h * h) * np.array([[1.0, -1.0], [-1.0, 1.0]])
     b = np.zeros(n)
     const = 0.0
     lo = np.full(n, -BIG_M)
@@ -377,11 +381,17 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
             if line.status is LineStatus.OBSTACLE_TOO_CLOSE:
                 if fallback is None or line.min_keepout_margin_m > fallback.min_keepout_margin_m:
                     fallback = line
-            elif best is None or line.cost < best.cost:
+            elif best is None or _preference(line) < _preference(best):
                 best = line
         if best is not None:
             return best
     return fallback if fallback is not None else base
+
+
+def _preference(line: PlannedLine) -> tuple[int, float]:
+    """Side combinations compare first by the gates they leave out of reach, then by cost (a cheaper line
+    that gives a gate up must not win over one that still makes it)."""
+    return len(line.unreachable_gate_ids), line.cost
 
 
 def _nearest(ids: list[int], relevant: list[KeepOut], count: int) -> list[int]:
