@@ -264,13 +264,20 @@ def cmd_course_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def reference_table() -> str:
+    """The config reference as a Markdown table (the README's "Config" section is this text)."""
+    lines = ["| key | default | unit | allowed | meaning |", "| --- | --- | --- | --- | --- |"]
+    for key, default, unit, rng, doc in config_reference():
+        lines.append(f"| `{key}` | {default} | {unit} | {rng} | {doc} |".replace("|  |", "| |"))
+    return "\n".join(lines)
+
+
 def cmd_config_show(args: argparse.Namespace) -> int:
     import yaml
 
     config = load_config(Path(args.config) if args.config else None)
     if args.reference:
-        for key, default, unit, rng, doc in config_reference():
-            print(f"| `{key}` | {default} | {unit} | {rng} | {doc} |")
+        print(reference_table())
         return 0
     sys.stdout.write(yaml.safe_dump(to_mapping(config), sort_keys=False, default_flow_style=None))
     return 0
