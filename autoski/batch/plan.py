@@ -1,0 +1,108 @@
+"""The episode plan of a batch: courses (generated from seeds, or course files) times config variants.
+
+Each episode gets its seed from (``run.seed`` of its variant, the course, the variant name)
+(``episode.episode_seed``): the course key is ``seed:N`` for a generated course and the course hash for
+a course file. The plan's hash covers every (course hash, variant, config hash, seed): a rerun under
+the same batch name resumes only when it plans the same episodes.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from autoski.batch.episode import EpisodeTask, content_hash, episode_seed
+from autoski.batch.matrix import Matrix
+from autoski.config import ConfigError, replace_path, to_mapping
+from sim.course import Course, GeneratorSpec, generate_course, load_course
+
+PLAN_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CourseEntry:
+    key: str  # "seed:N" or "file:STEM"
+    course: Course
+    mapping: dict[str, Any]
+    hash: str
+    generator_seed: int | None
+
+    @property
+    def seed_key(self) -> str:
+        """What the episode seed is derived from: the generator seed, else the course content."""
+        return self.key if self.generator_seed is not None else f"sha:{self.hash}"
+
+
+def _entry(key: str, course: Course, generator_seed: int | None) -> CourseEntry:
+    mapping = to_mapping(course)
+    return CourseEntry(key=key, course=course, mapping=mapping, hash=content_hash(mapping),
+                       generator_seed=generator_seed)
+
+
+def generated_courses(start: int, stop: int, spec: GeneratorSpec) -> list[CourseEntry]:
+    """Courses generated from the seeds start .. stop-1."""
+    return [_entry(f"seed:{s}", generate_course(s, spec), s) for s in range(start, stop)]
+
+
+def course_files(directory: Path) -> list[CourseEntry]:
+    """Every ``*.yaml`` / ``*.yml`` course file in ``directory`` (sorted by name); each one validated."""
+    if not directory.is_dir():
+        raise ConfigError(str(directory), "--courses", "is not a directory")
+    files = sorted([*directory.glob("*.yaml"), *directory.glob("*.yml")])
+    if not files:
+        raise ConfigError(str(directory), "--courses", "holds no course files (*.yaml)")
+    entries: list[CourseEntry] = []
+    seen: dict[str, Path] = {}
+    for path in files:
+        entry = _entry(f"file:{path.stem}", load_course(path), None)
+        if entry.hash in seen:
+            raise ConfigError(str(path), "--courses", f"is the same course as {seen[entry.hash].name}")
+        seen[entry.hash] = path
+        entries.append(entry)
+    return entries
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    name: str
+    tasks: tuple[EpisodeTask, ...]
+    spec: dict[str, Any]
+    spec_hash: str
+    configs: dict[str, dict[str, Any]]  # config hash -> the variant's config mapping
+
+
+def _slug(text: str, limit: int) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text)[:limit].strip("_") or "x"
+
+
+def run_dir_for(runs_dir: Path, batch: str, course_key: str, course_hash: str, variant: str) -> Path:
+    tag = content_hash([course_hash, variant])[:8]
+    return runs_dir / _slug(batch, 80) / f"{_slug(course_key.replace(':', ''), 40)}-{_slug(variant, 60)}-{tag}"
+
+
+def build_plan(name: str, courses: list[CourseEntry], matrix: Matrix, runs_dir: Path | None = None,
+               generator: dict[str, Any] | None = None) -> BatchPlan:
+    """Every course with every variant (course-major order)."""
+    tasks: list[EpisodeTask] = []
+    variants_json: list[dict[str, Any]] = []
+    hashes = {v.name: content_hash(to_mapping(v.config)) for v in matrix.variants}
+    for v in matrix.variants:
+        variants_json.append({"name": v.name, "overrides": v.overrides_dict(), "config_hash": hashes[v.name]})
+    for c in courses:
+        for v in matrix.variants:
+            seed = episode_seed(v.config.run.seed, c.seed_key, v.name)
+            config = replace_path(v.config, "run.seed", seed, "episode seed")
+            run_dir = run_dir_for(runs_dir, name, c.key, c.hash, v.name) if runs_dir is not None else None
+            tasks.append(EpisodeTask(
+                course_key=c.key, course_name=c.course.name, course_hash=c.hash, course_seed=c.generator_seed,
+                variant_name=v.name, variant_overrides=v.overrides_dict(), config_hash=hashes[v.name], seed=seed,
+                course=c.mapping, config=to_mapping(config), render=config.perception.mode == "vision",
+                run_dir=str(run_dir) if run_dir is not None else None))
+    identity = sorted([t.course_hash, t.variant_name, t.config_hash, t.seed] for t in tasks)
+    spec = {"version": PLAN_VERSION, "courses": [{"key": c.key, "name": c.course.name, "hash": c.hash}
+                                                  for c in courses],
+            "generator": generator, "matrix": matrix.to_json(), "variants": variants_json, "episodes": len(tasks)}
+    configs = {hashes[v.name]: to_mapping(v.config) for v in matrix.variants}
+    return BatchPlan(name=name, tasks=tuple(tasks), spec=spec, spec_hash=content_hash(identity), configs=configs)
