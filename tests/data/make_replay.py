@@ -11,7 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from replay_cases import CASES, replay_metrics  # noqa: E402
+from replay_cases import CASES, replay_metrics
 
 if __name__ == "__main__":
     out = Path(__file__).resolve().parent
