@@ -7,19 +7,13 @@ reaching it with a smooth, speed-limited leg motion (a leg-speed step throws the
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from autoski.config import Config
 from autoski.runner import DriverInfo
+from control.lateral_model import LateralModel, legs_for_edging
 from sim.course import Course
 from sim.messages import JointCommand, StepResult
-
-
-def legs_for_edging(edging_rad: float, spacing_m: float) -> tuple[float, float]:
-    """(q_left, q_right) with q_right - q_left = spacing tan(theta) and q_left + q_right = 0."""
-    half = 0.5 * spacing_m * math.tan(edging_rad)
-    return -half, half
 
 
 class ConstantEdging:
@@ -33,9 +27,8 @@ class ConstantEdging:
         self._target = 0.0
 
     def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
-        stroke = config.robot.leg_stroke_m
-        _, q = legs_for_edging(self.edging_rad, config.robot.leg_spacing_m)
-        self._target = max(-stroke, min(stroke, q))
+        legs = legs_for_edging(LateralModel.from_config(config.robot, config.ski), self.edging_rad)
+        self._target = legs.leg_right_m
         self._q = 0.0
         self._dt = 1.0 / config.sim.control_hz
 

@@ -56,7 +56,7 @@ def _inside(u: float, v: float, camera: PinholeCamera, margin_px: float) -> bool
 def gate_fully_in_view(gate: GateLabel, camera: PinholeCamera, cam_w: CameraPose, near_m: float = 0.1,
                        margin_px: float = BORDER_MARGIN_PX) -> bool:
     """Both pole bases in front of the camera and inside the image, both panels inside without touching the
-    border (``sim.labels.gate_fully_in_view`` plus the in-front test)."""
+    border (and in front of the camera)."""
     for p in gate.poles:
         if not _depth(cam_w, p.world_m) > near_m or not _inside(p.base_px[0], p.base_px[1], camera, margin_px):
             return False

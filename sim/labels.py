@@ -73,13 +73,3 @@ def frame_label(scene: Scene, course: Course, frame: CameraFrame,
         "obstacles": sorted(obstacles, key=lambda o: int(o["id"])),
     }
 
-
-def gate_fully_in_view(gate: dict[str, Any], width_px: int, height_px: int, margin_px: float = 2.0) -> bool:
-    """Both poles' bases and both panels inside the image (the detector's headline figures use these)."""
-    for p in gate["poles"]:
-        u, v = p["base_px"]
-        if not (margin_px <= u <= width_px - 1 - margin_px and margin_px <= v <= height_px - 1 - margin_px):
-            return False
-    return len(gate["panels_px"]) == 2 and all(
-        b[0] > 0 and b[1] > 0 and b[2] < width_px - 1 and b[3] < height_px - 1 for b in gate["panels_px"])
-

@@ -106,14 +106,6 @@ def rotation_to_quaternion(r: NDArray[np.float64]) -> tuple[float, float, float,
     return (x / n, y / n, z / n, w / n)
 
 
-def quaternion_to_rotation(q: tuple[float, float, float, float]) -> NDArray[np.float64]:
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
 
 def camera_in_trunk(pitch_down_rad: float) -> NDArray[np.float64]:
     """Rotation of the optical frame in the trunk frame (x forward, y left, z up), pitched down."""
