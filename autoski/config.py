@@ -539,8 +539,10 @@ class CurvatureSmoothingConfig:
 class PathTrackingConfig:
     """The curvature law that follows the planned line (planning/tracking.py)."""
 
-    curvature_lag_s: float = fld(0.4, lo=0.0, hi=2.0, unit="s",
-                                 doc="first-order lag of the achieved curvature behind the command (planner's model)")
+    curvature_dead_time_s: float = fld(0.2, lo=0.0, hi=2.0, unit="s",
+                                       doc="dead time of the achieved curvature behind the command (planner's model)")
+    curvature_lag_s: float = fld(0.2, lo=0.0, hi=2.0, unit="s",
+                                 doc="first-order lag of the achieved curvature after the dead time (planner's model)")
     preview_time_s: float = fld(0.4, lo=0.0, hi=2.0, unit="s",
                                 doc="the pose is predicted this far ahead with the lag model; the line starts there")
     feedback_time_s: float = fld(1.2, lo=0.05, hi=10.0, unit="s",
@@ -558,7 +560,7 @@ class PathTrackingConfig:
 class PlannerConfig:
     """Gates and obstacles to a ruckig-smoothed curvature command (planning/, DESIGN.md section 5)."""
 
-    max_lateral_accel_mps2: float = fld(2.5, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
+    max_lateral_accel_mps2: float = fld(3.0, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
     passage_margin_m: float = fld(0.7, lo=0.0, hi=5.0, unit="m",
                                   doc="passage point: this far inside the turning pole (the line is drawn to it)")
     window_margin_m: float = fld(0.3, lo=0.0, hi=5.0, unit="m",
@@ -588,6 +590,12 @@ class PlannerConfig:
     side_hysteresis: float = fld(0.3, lo=0.0, hi=10.0,
                                  doc="relative cost added to a line that passes an obstacle on the other side "
                                      "than the last plan")
+    side_commit_s: float = fld(2.0, lo=0.0, hi=20.0, unit="s",
+                               doc="an obstacle closer than this (as time at the current speed) keeps the side "
+                                   "chosen before, unless no line on that side clears it")
+    side_commit_tolerance_m: float = fld(0.15, lo=0.0, hi=5.0, unit="m",
+                                         doc="a committed side is kept while its line enters the keep-out disc by "
+                                             "less than this (part of obstacle_margin_m)")
     line_bound_fraction: float = fld(0.8, lo=0.1, hi=1.0,
                                      doc="the line is drawn within this fraction of the curvature bound (the rest "
                                          "is authority left for tracking)")
@@ -612,6 +620,10 @@ class PlannerConfig:
         if self.window_margin_m > self.passage_margin_m:
             raise ConfigError("", "window_margin_m", f"{self.window_margin_m:g} must not exceed passage_margin_m "
                               f"{self.passage_margin_m:g} (the passage point lies inside the window)")
+        if self.side_commit_tolerance_m > self.obstacle_margin_m:
+            raise ConfigError("", "side_commit_tolerance_m", f"{self.side_commit_tolerance_m:g} must not exceed "
+                              f"obstacle_margin_m {self.obstacle_margin_m:g} (a kept side must still clear the "
+                              "obstacle)")
         if self.min_window_margin_m > self.window_margin_m:
             raise ConfigError("", "min_window_margin_m", f"{self.min_window_margin_m:g} must not exceed "
                               f"window_margin_m {self.window_margin_m:g}")

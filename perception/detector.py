@@ -71,7 +71,6 @@ U8Image = npt.NDArray[np.uint8]  # frames given to the detector
 _KERNEL2 = np.ones((2, 2), np.uint8)
 _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL5 = np.ones((5, 5), np.uint8)
-_ARANGE = np.arange(4096, dtype=np.float32)
 _ZERO3 = np.zeros(3, np.uint8)
 _SIZE_OUTLIER_SIGMAS = 0.75  # an obstacle's size range this far off its snow-plane range is not trusted
 
@@ -107,6 +106,14 @@ class _Panel:
 def _open2(mask: MatLike) -> MatLike:
     """2x2 opening without the one-pixel shift of ``cv2.morphologyEx`` with an even kernel."""
     return cv2.dilate(cv2.erode(mask, _KERNEL2, anchor=(0, 0)), _KERNEL2, anchor=(1, 1))
+
+
+def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
+    """255 where lo <= hue <= hi: two single-channel thresholds (half the cost of ``cv2.inRange``)."""
+    if lo <= 0:
+        return cv2.threshold(hue, hi, 255, cv2.THRESH_BINARY_INV)[1]
+    kept = cv2.threshold(hue, hi, 0, cv2.THRESH_TOZERO_INV)[1]  # above hi -> 0
+    return cv2.threshold(kept, lo - 1, 255, cv2.THRESH_BINARY)[1]
 
 
 def _cov_along_across(dx: float, dy: float, sigma_along: float, sigma_across: float) -> Mat2:
@@ -153,6 +160,11 @@ class GateDetector:
         self._tilt = math.tan(math.radians(cfg.terrain_tilt_sigma_deg))
         self._center_height = gate.panel_bottom_m + 0.5 * gate.panel_height_m
         self.rejections: list[str] | None = None  # set to a list to collect why blobs were rejected
+        # pixel row / column indices of a frame (the tent band of ``_measure`` in one OpenCV call per patch)
+        H, W = camera.height_px, camera.width_px
+        self._rows = np.repeat(np.arange(H, dtype=np.float32)[:, None], W, axis=1)
+        self._cols = np.repeat(np.arange(W, dtype=np.float32)[None, :], H, axis=0)
+        self._kernels: dict[int, npt.NDArray[np.uint8]] = {}  # square opening kernels by size
 
     # ---------------------------------------------------------------------------------------------
     def detect(self, image: U8Image, camera_pose: CameraPose, t_s: float) -> Detections:
@@ -173,7 +185,7 @@ class GateDetector:
                              cv2.threshold(val, self._v_min - 1, 255, cv2.THRESH_BINARY)[1])
         red = cv2.bitwise_and(sv, cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
                                                  cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1]))
-        blue = cv2.bitwise_and(sv, cv2.inRange(hue, *self._blue))
+        blue = cv2.bitwise_and(sv, _hue_band(hue, *self._blue))
         panels: list[_Panel] = []
         for color, mask, other in ((GateColor.RED, red, blue), (GateColor.BLUE, blue, red)):
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -228,7 +240,10 @@ class GateDetector:
         pole_side, base_u, base_v = PoleSide.UNKNOWN, math.nan, math.nan
         k = int(0.22 * math.sqrt(w * h)) | 1  # odd: an even kernel would shift the patch
         if k >= 3:
-            opened = cv2.morphologyEx(core, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+            kernel = self._kernels.get(k)
+            if kernel is None:
+                kernel = self._kernels[k] = np.ones((k, k), np.uint8)
+            opened = cv2.morphologyEx(core, cv2.MORPH_OPEN, kernel)
             pole = cv2.subtract(core, opened)
             n_pole = cv2.countNonZero(pole)
             if n_pole >= 2 and cv2.countNonZero(opened) >= 4 * n_pole:
@@ -338,11 +353,17 @@ class GateDetector:
         full = cv2.copyMakeBorder(big, 2 * y - y0, y1 - 2 * (y + ch), 2 * x - x0, x1 - 2 * (x + cw),
                                   cv2.BORDER_CONSTANT, value=0)
         # the colour's level from pixels well inside the blob (its half-resolution border pixels may be mixed);
-        # a blob too small for that takes its strongest pixel
+        # a blob too small for that takes its strongest pixel off its outline (a 3x3 erosion), and only then its
+        # strongest pixel at all: the pole runs along a panel's outer edge and may be shaded brighter than the
+        # panel (a lit cylinder beside a flat panel), and a level taken from it shrinks the measured area and
+        # height by the ratio of the two (a far panel then looks a third farther than it is)
         inner = cv2.erode(full, _KERNEL5)
         support = cv2.dilate(full, _KERNEL3)
-        level = (cv2.mean(excess, mask=inner)[0] if cv2.countNonZero(inner) >= 2
-                 else cv2.minMaxLoc(excess, mask=full)[1])
+        if cv2.countNonZero(inner) >= 2:
+            level = cv2.mean(excess, mask=inner)[0]
+        else:
+            inner = cv2.erode(full, _KERNEL3)
+            level = cv2.minMaxLoc(excess, mask=inner if cv2.countNonZero(inner) else full)[1]
         n_out = support.size - cv2.countNonZero(support)
         if n_out:
             bg = (cv2.sumElems(excess)[0] - cv2.mean(excess, mask=support)[0] * (support.size - n_out)) / n_out
@@ -379,8 +400,7 @@ class GateDetector:
         k = max(1, int(0.25 * a))
         hb = k * max(abs(nu), abs(nv))
         ph, pw = wts.shape
-        t = np.add.outer((_ARANGE[:ph] - np.float32(mv)) * np.float32(nv / hb),
-                         (_ARANGE[:pw] - np.float32(mu)) * np.float32(nu / hb))
+        t = cv2.addWeighted(self._rows[:ph, :pw], nv / hb, self._cols[:ph, :pw], nu / hb, -(mv * nv + mu * nu) / hb)
         np.abs(t, out=t)
         np.minimum(t, np.float32(1.0), out=t)
         h = (m00 - float(np.vdot(t, wts))) / (span * hb)
@@ -532,7 +552,7 @@ class GateDetector:
         """Rocks (dark, unsaturated, squat, not under a gate colour) and trees (green), at half resolution."""
         rock = cv2.bitwise_and(cv2.threshold(val, self._dark_v, 255, cv2.THRESH_BINARY_INV)[1],
                                cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
-        tree = cv2.bitwise_and(cv2.inRange(hue, *self._green),
+        tree = cv2.bitwise_and(_hue_band(hue, *self._green),
                                cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
         colored = cv2.bitwise_or(red, blue)
         out: list[ObstacleDetection] = []

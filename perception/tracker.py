@@ -10,7 +10,7 @@ Stone Soup style roles, each a small class with one verb:
 - ``GateInitiator.initiate``: a tentative track from an unassociated detection that knows its side.
 - ``GateDeleter.delete``: tentative tracks that can no longer make M of N, confirmed tracks missed too often
   while in view, tracks left behind.
-- ``ObstacleMap.update``: obstacle detections merged into averaged obstacles in W.
+- obstacles: ``perception.obstacles.ObstacleTracker`` (a Kalman filter per rock or tree, the same gating).
 - ``GateTracker.update``: one camera frame (``Detections`` + odometry pose) -> ``TrackList``.
 
 Gates are static in W, so each track's filterpy ``KalmanFilter`` (state: centre x, centre y, width; the gate
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
@@ -41,15 +41,13 @@ from perception.messages import (
     GateExtent,
     GateTrack,
     Mat2,
-    ObstacleDetection,
-    ObstacleEstimate,
-    ObstacleKind,
     PerceptionSource,
     PoleSide,
     Pose2D,
     TrackList,
     TrackStatus,
 )
+from perception.obstacles import ObstacleTracker
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -340,50 +338,6 @@ class GateDeleter:
         return track.misses >= cfg.delete_misses
 
 
-@dataclass
-class _Obstacle:
-    obstacle_id: int
-    kind: ObstacleKind
-    x_m: float
-    y_m: float
-    radius_m: float
-    hits: int
-    last_seen_s: float
-
-
-@dataclass
-class ObstacleMap:
-    """Obstacle detections in W, merged by distance and kind, averaged; forgotten once behind."""
-
-    cfg: TrackerConfig
-    _items: list[_Obstacle] = field(default_factory=list)
-    _next_id: int = 0
-
-    def update(self, detections: tuple[ObstacleDetection, ...], pose: Pose2D,
-               t_s: float) -> tuple[ObstacleEstimate, ...]:
-        for d in detections:
-            x, y = pose.to_world(d.ground_s_m)
-            best, best_d = None, self.cfg.obstacle_merge_m
-            for o in self._items:
-                dist = math.hypot(o.x_m - x, o.y_m - y)
-                if o.kind is d.kind and dist < best_d:
-                    best, best_d = o, dist
-            if best is None:
-                self._items.append(_Obstacle(self._next_id, d.kind, x, y, d.radius_m, 1, t_s))
-                self._next_id += 1
-            else:
-                k = 1.0 / (best.hits + 1)
-                best.x_m += k * (x - best.x_m)
-                best.y_m += k * (y - best.y_m)
-                best.radius_m += k * (d.radius_m - best.radius_m)
-                best.hits += 1
-                best.last_seen_s = t_s
-        self._items = [o for o in self._items
-                       if pose.to_skier((o.x_m, o.y_m))[0] > -self.cfg.forget_behind_m]
-        return tuple(ObstacleEstimate(o.obstacle_id, o.kind, (o.x_m, o.y_m), o.radius_m, o.hits, o.last_seen_s)
-                     for o in self._items)
-
-
 class GateTracker:
     """Multi-gate tracker: call ``update`` once per camera frame, in time order."""
 
@@ -394,7 +348,7 @@ class GateTracker:
         self.associator = MahalanobisHungarianAssociator(cfg)
         self.initiator = GateInitiator(gate, cfg)
         self.deleter = GateDeleter(cfg)
-        self.obstacles = ObstacleMap(cfg)
+        self.obstacles = ObstacleTracker(camera, cfg)
         self._tracks: list[_Track] = []
         self._next_id = 0
         self._t_s: float | None = None
@@ -472,7 +426,7 @@ class GateTracker:
         self._tracks = kept
         out.extend(self._message(tr) for tr in kept)
         out.sort(key=lambda g: g.track_id)
-        obstacles = self.obstacles.update(detections.obstacles, pose, t)
+        obstacles = self.obstacles.update(detections.obstacles, pose, detections.camera, t)
         return TrackList(t_s=t, source=PerceptionSource.VISION, tracks=tuple(out), obstacles=obstacles)
 
     def _merge_duplicates(self, tracks: list[_Track], out: list[GateTrack], moved: set[int]) -> list[_Track]:

@@ -93,12 +93,13 @@ class LineSettings:
     passage_weight_1pm3: float
     min_window_margin_m: float
     end_heading_weight_1pm: float = 0.0
+    commit_tolerance_m: float = 0.0
 
     @staticmethod
     def from_config(pc: PlannerConfig) -> LineSettings:
         return LineSettings(pc.grid_step_m, pc.curvature_rate_weight_m2, pc.max_slope_deg, pc.max_obstacles,
                             pc.side_hysteresis, pc.curvature_excess_weight, pc.max_horizon_m, pc.passage_weight_1pm3,
-                            pc.min_window_margin_m, pc.end_heading_weight_1pm)
+                            pc.min_window_margin_m, pc.end_heading_weight_1pm, pc.side_commit_tolerance_m)
 
 
 @dataclass(frozen=True)
@@ -270,8 +271,13 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
 
 def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
               settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float,
-              previous_sides: dict[int, int] | None = None) -> PlannedLine:
+              previous_sides: dict[int, int] | None = None, commit_distance_m: float = 0.0) -> PlannedLine:
     """The cheapest line over the side combinations of the obstacles the unobstructed line would hit.
+
+    An obstacle whose side was chosen before (``previous_sides``) and which lies within ``commit_distance_m``
+    ahead of the start keeps that side: only if no line on the committed sides clears the discs, less
+    ``settings.commit_tolerance_m``, are the other sides tried (a late switch asks for a curvature reversal
+    the skis cannot carve in time; the committed side is kept at the cost of part of the margin).
 
     ``kappa_bound`` maps node x to the curvature the line should stay within there (the speed grows
     downhill): curvature beyond it is penalised. ``reach_kappa_1pm`` is the curvature of the reach envelope.
@@ -279,7 +285,10 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
     then, if another gate follows, dropped (``dropped_gate_id``).
     """
     prev = previous_sides or {}
-    line = _best_line(start, windows, keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev, NO_ID)
+    committed = {d.obstacle_id: prev[d.obstacle_id] for d in keepouts
+                 if d.obstacle_id in prev and d.center_w_m[0] - start.x_m <= commit_distance_m}
+    line = _best_line(start, windows, keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev, committed,
+                      NO_ID, commit_distance_m)
     if not windows or windows[0].gate_id not in line.unreachable_gate_ids:
         return line
     w0 = windows[0]
@@ -287,16 +296,16 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
     d = max(wm - settings.min_window_margin_m, 0.0)
     wide = replace(w0, lo_y_m=w0.lo_y_m - d, hi_y_m=w0.hi_y_m + d)
     line = _best_line(start, [wide, *windows[1:]], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm,
-                      prev, NO_ID)
+                      prev, committed, NO_ID, commit_distance_m)
     if w0.gate_id not in line.unreachable_gate_ids or len(windows) < 2:
         return line
     return _best_line(start, windows[1:], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev,
-                      w0.gate_id)
+                      committed, w0.gate_id, commit_distance_m)
 
 
 def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
                settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float, prev: dict[int, int],
-               dropped_gate_id: int) -> PlannedLine:
+               committed: dict[int, int], dropped_gate_id: int, commit_distance_m: float = 0.0) -> PlannedLine:
     pr = _problem(start, windows, x_end_m, settings, reach_kappa_1pm)
     xs, fixed, P, b = pr.xs, pr.fixed, pr.P, pr.b
     h = settings.step_m
@@ -306,8 +315,9 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     relevant = [d for d in keepouts
                 if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
     disc_data = {d.obstacle_id: _disc_bounds(xs, h, d) for d in relevant}
-    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess)
-    committed_x = windows[-1].x_m if windows else -math.inf
+    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess), or
+    # within the commit distance
+    committed_x = max(windows[-1].x_m if windows else -math.inf, start.x_m + commit_distance_m)
     sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
 
     def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
@@ -364,27 +374,46 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
                            LineStatus.OBSTACLE_TOO_CLOSE, {}, math.inf, -math.inf, 0, dropped_gate_id)
     if not hit:
         return base
-    considered: list[int] = []
-    best: PlannedLine | None = None
-    fallback: PlannedLine | None = None
-    for _round in range(3):
-        new = [k for k in hit if k not in considered]
-        if not new:
-            break
-        considered = _nearest([*considered, *new], relevant, settings.max_obstacles)
-        hit = []
-        for combo in product((1, -1), repeat=len(considered)):
-            line, line_hit = solve(dict(zip(considered, combo)))
-            if line is None:
-                continue
-            hit.extend(k for k in line_hit if k not in hit)
-            if line.status is LineStatus.OBSTACLE_TOO_CLOSE:
-                if fallback is None or line.min_keepout_margin_m > fallback.min_keepout_margin_m:
-                    fallback = line
-            elif best is None or _preference(line) < _preference(best):
-                best = line
-        if best is not None:
-            return best
+    def search(lock: dict[int, int]) -> tuple[PlannedLine | None, PlannedLine | None]:
+        """(cheapest clear line, widest-margin line that enters a disc) over the combinations that keep
+        the sides in ``lock``."""
+        considered: list[int] = []
+        best: PlannedLine | None = None
+        fallback: PlannedLine | None = None
+        found = list(hit)
+        for _round in range(3):
+            new = [k for k in found if k not in considered]
+            if not new:
+                break
+            considered = _nearest([*considered, *new], relevant, settings.max_obstacles)
+            found = []
+            for combo in product((1, -1), repeat=len(considered)):
+                sides = dict(zip(considered, combo))
+                if any(sides.get(k, s) != s for k, s in lock.items()):
+                    continue
+                line, line_hit = solve(sides)
+                if line is None:
+                    continue
+                found.extend(k for k in line_hit if k not in found)
+                if line.status is LineStatus.OBSTACLE_TOO_CLOSE:
+                    if fallback is None or line.min_keepout_margin_m > fallback.min_keepout_margin_m:
+                        fallback = line
+                elif best is None or _preference(line) < _preference(best):
+                    best = line
+            if best is not None:
+                break
+        return best, fallback
+
+    lock = {k: s for k, s in committed.items() if k in disc_data}
+    best, fallback = search(lock)
+    if best is None and lock and (fallback is None
+                                  or fallback.min_keepout_margin_m < -settings.commit_tolerance_m):
+        best, fallback_free = search({})
+        if fallback is None or (fallback_free is not None
+                                and fallback_free.min_keepout_margin_m > fallback.min_keepout_margin_m):
+            fallback = fallback_free
+    if best is not None:
+        return best
     return fallback if fallback is not None else base
 
 

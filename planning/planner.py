@@ -38,7 +38,7 @@ from planning.messages import (
 )
 from planning.passages import PassageWindow, passage_windows
 from planning.smoothing import CurvatureSmoother
-from planning.tracking import PathTracker, lagged_curvature_1pm
+from planning.tracking import CurvatureResponse, PathTracker
 
 LIMIT_TOLERANCE = 1e-9
 
@@ -65,6 +65,7 @@ class Planner:
         self._settings = LineSettings.from_config(pc)
         self._memory = CourseMemory(pc.gate_memory_s, pc.duplicate_gate_m)
         self._tracker = PathTracker(pc.tracking)
+        self._response = CurvatureResponse.from_config(pc.tracking, self._dt_s)
         self._smoother = CurvatureSmoother(self._dt_s, self._bounds.rate_max_1pmps, self._bounds.accel_max_1pmps2,
                                            self._bounds.jerk_max_1pmps3)
         self.reset()
@@ -98,7 +99,7 @@ class Planner:
         self._keepouts: tuple[KeepOut, ...] = ()
         self._sides: dict[int, int] = {}
         self._speed_mps = 0.0
-        self._kappa_achieved_1pm = 0.0  # the lag model's estimate of the curvature the skis carve now
+        self._response.reset(0.0)  # the model of the curvature the skis carve now and the commands in flight
         self._speed_rate_mps2 = 0.0  # low-passed rate of the speed estimate
         self._last_speed: tuple[float, float] | None = None  # (t_s, speed_mps)
 
@@ -115,7 +116,7 @@ class Planner:
             self._speed_mps = speed = abs(inp.speed_mps)
             self._update_speed_rate(inp.t_s, speed)
             self._memory.update(inp.t_s, pose, inp.tracks)
-            predicted, kappa_pred = self._tracker.predict(pose, speed, self._kappa_achieved_1pm, kappa_now)
+            predicted, kappa_pred = self._tracker.predict(pose, speed, self._response, kappa_now)
             upcoming = self._memory.upcoming(inp.t_s, self._pc.lookahead_gates + 1)
             if not upcoming:
                 self._plan = None
@@ -145,8 +146,7 @@ class Planner:
         bound = limits.target_bound_1pm
         target = bound if raw > bound else (-bound if raw < -bound else raw)
         sm = self._smoother.step(target)
-        self._kappa_achieved_1pm = lagged_curvature_1pm(self._kappa_achieved_1pm, sm.kappa_1pm,
-                                                        self._pc.tracking.curvature_lag_s, self._dt_s)
+        self._response.push(sm.kappa_1pm)
         if not sm.ok:
             status = PlannerStatus.SMOOTHER_ERROR
         check = (LimitCheck.WITHIN_LIMITS if abs(sm.kappa_1pm) <= limits.kappa_max_1pm * (1.0 + LIMIT_TOLERANCE)
@@ -166,14 +166,18 @@ class Planner:
                 obstacles: list[Disc]) -> None:
         """Plan the line from the predicted pose (``kappa_1pm``: the curvature the skis carve then)."""
         pc = self._pc
-        x_end = windows[-1].x_m + pc.horizon_extension_m
         keepouts = [KeepOut(d.obstacle_id, d.center_w_m, d.radius_m + self._grow_m) for d in obstacles]
         keepouts = [k for k in keepouts if k.center_w_m[0] + k.radius_m >= predicted.x_m
                     and k.center_w_m[0] - k.radius_m <= predicted.x_m + pc.max_horizon_m]
+        # the line runs past the last gate in view and past every obstacle known ahead (an obstacle can hide
+        # the next gate: it must be planned around before that gate comes into view)
+        x_end = max([windows[-1].x_m + pc.horizon_extension_m,
+                     *(k.center_w_m[0] + k.radius_m + pc.grid_step_m for k in keepouts)])
         start = LineStart(predicted.x_m, predicted.y_m, predicted.heading_rad, kappa_1pm)
         reach = pc.reach_bound_fraction * self._bounds.at_speed(speed_mps).target_bound_1pm
         expected = self._bounds.along_line(predicted.x_m, speed_mps, self._speed_rate_mps2, pc.line_bound_fraction)
-        line = plan_line(start, windows, keepouts, x_end, self._settings, expected, reach, self._sides)
+        line = plan_line(start, windows, keepouts, x_end, self._settings, expected, reach, self._sides,
+                         commit_distance_m=speed_mps * pc.side_commit_s)
         known = {d.obstacle_id for d in obstacles}
         self._sides = {k: v for k, v in {**self._sides, **line.sides}.items() if k in known}
         self._plan = line

@@ -1,9 +1,12 @@
 """The curvature law that follows the planned line: lag-compensated prediction, feed-forward and feedback.
 
-The achieved curvature lags the command by about 0.2-0.4 s (the legs move slowly, edging becomes curvature
-through Howe's formula, paper eq. (2)). The planner models that as a first-order lag (``curvature_lag_s``)
-and predicts the pose ``preview_time_s`` ahead with it (the skier turns at heading rate v kappa); the line
-is planned from that predicted pose, and the law compares the prediction with the line: the line's
+The achieved curvature lags the command (the legs move slowly under their jerk limit, edging becomes
+curvature through Howe's formula, paper eq. (2)): fitted on closed-loop runs, a dead time of 0.2-0.25 s then
+a first-order lag of 0.15-0.2 s (RMS error 0.0063 1/m, against 0.0085 for a single 0.4 s lag). The planner
+models exactly that (``CurvatureResponse``: ``curvature_dead_time_s``, ``curvature_lag_s``). The commands
+still inside the dead time are known, so the pose ``preview_time_s`` ahead is predicted from them (a Smith
+predictor; the skier turns at heading rate v kappa); the line is planned from that predicted pose, and the
+law compares the prediction with the line: the line's
 curvature there is the feed-forward, plus a second-order feedback on the lateral and heading errors with
 length L = max(v T, L_min)
 
@@ -11,18 +14,20 @@ length L = max(v T, L_min)
 
 which, in distance travelled, makes the error decay like a damped oscillator of length L. With no gate ahead
 the law returns the heading to the course heading with time constant ``heading_hold_time_s`` (the curvature
-goes to 0 with the heading error). Stateless: the lag model's state is the caller's.
+goes to 0 with the heading error). ``PathTracker`` is stateless; ``CurvatureResponse`` holds the model's
+state (the achieved curvature and the commands in flight), owned by the planner.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from autoski.config import PathTrackingConfig
 from perception.messages import Pose2D
 from planning.line import PlannedLine
 
-PREDICTION_SUBSTEPS = 4
+PREDICTION_STEP_S = 0.05  # integration step of the pose prediction (the dead time's commands are sampled)
 
 
 def wrap_angle_rad(a: float) -> float:
@@ -36,21 +41,68 @@ def lagged_curvature_1pm(kappa_achieved_1pm: float, kappa_cmd_1pm: float, lag_s:
     return kappa_cmd_1pm + (kappa_achieved_1pm - kappa_cmd_1pm) * math.exp(-t_s / lag_s)
 
 
-def predict_pose(pose: Pose2D, speed_mps: float, kappa_achieved_1pm: float, kappa_cmd_1pm: float, lag_s: float,
+class CurvatureResponse:
+    """The planner's model of the curvature the skis carve: the command delayed by ``dead_time_s`` (rounded to
+    whole ticks of ``dt_s``), then a first-order lag ``lag_s``. ``push`` advances it one tick with the command
+    issued then; ``in_flight`` are the commands issued but not yet acting, oldest first."""
+
+    def __init__(self, dead_time_s: float, lag_s: float, dt_s: float) -> None:
+        self.dt_s = dt_s
+        self.lag_s = lag_s
+        self._delay_ticks = max(0, round(dead_time_s / dt_s))
+        self._in_flight: deque[float] = deque(maxlen=self._delay_ticks or 1)
+        self.kappa_1pm = 0.0
+        self.reset()
+
+    @staticmethod
+    def from_config(config: PathTrackingConfig, dt_s: float) -> CurvatureResponse:
+        return CurvatureResponse(config.curvature_dead_time_s, config.curvature_lag_s, dt_s)
+
+    @property
+    def dead_time_s(self) -> float:
+        return self._delay_ticks * self.dt_s
+
+    def reset(self, kappa_1pm: float = 0.0) -> None:
+        self.kappa_1pm = kappa_1pm
+        self._in_flight.clear()
+        self._in_flight.extend([kappa_1pm] * self._delay_ticks)
+
+    def push(self, kappa_cmd_1pm: float) -> None:
+        if self._delay_ticks:
+            acting = self._in_flight[0]
+            self._in_flight.append(kappa_cmd_1pm)  # maxlen: the acting command leaves
+        else:
+            acting = kappa_cmd_1pm
+        self.kappa_1pm = lagged_curvature_1pm(self.kappa_1pm, acting, self.lag_s, self.dt_s)
+
+    @property
+    def in_flight(self) -> tuple[float, ...]:
+        return tuple(self._in_flight) if self._delay_ticks else ()
+
+    def input_at(self, t_s: float, kappa_cmd_1pm: float) -> float:
+        """The command acting on the lag at ``t_s`` from now, ``kappa_cmd_1pm`` held from the next tick on."""
+        i = int(t_s / self.dt_s)
+        return self._in_flight[i] if i < self._delay_ticks else kappa_cmd_1pm
+
+
+def predict_pose(pose: Pose2D, speed_mps: float, response: CurvatureResponse, kappa_cmd_1pm: float,
                  horizon_s: float) -> tuple[Pose2D, float]:
-    """The pose after ``horizon_s`` and the achieved curvature then, the command held, the speed constant."""
+    """The pose after ``horizon_s`` and the achieved curvature then: the commands in flight, then
+    ``kappa_cmd_1pm`` held; the speed constant."""
     x, y, psi = pose.x_m, pose.y_m, pose.heading_rad
-    dt = horizon_s / PREDICTION_SUBSTEPS
-    k_prev = kappa_achieved_1pm
-    for i in range(1, PREDICTION_SUBSTEPS + 1):
-        k_next = lagged_curvature_1pm(kappa_achieved_1pm, kappa_cmd_1pm, lag_s, i * dt)
-        dpsi = speed_mps * dt * 0.5 * (k_prev + k_next)
+    steps = max(1, math.ceil(horizon_s / PREDICTION_STEP_S - 1e-9))
+    dt = horizon_s / steps
+    k = response.kappa_1pm
+    for i in range(steps):
+        u = response.input_at((i + 0.5) * dt, kappa_cmd_1pm)
+        k_next = lagged_curvature_1pm(k, u, response.lag_s, dt)
+        dpsi = speed_mps * dt * 0.5 * (k + k_next)
         mid = psi + 0.5 * dpsi
         x += speed_mps * dt * math.cos(mid)
         y += speed_mps * dt * math.sin(mid)
         psi += dpsi
-        k_prev = k_next
-    return Pose2D(x, y, psi), k_prev
+        k = k_next
+    return Pose2D(x, y, psi), k
 
 
 class PathTracker:
@@ -60,10 +112,9 @@ class PathTracker:
         self._cfg = config
         self._course_heading_rad = math.radians(config.course_heading_deg)
 
-    def predict(self, pose: Pose2D, speed_mps: float, kappa_achieved_1pm: float,
+    def predict(self, pose: Pose2D, speed_mps: float, response: CurvatureResponse,
                 kappa_cmd_1pm: float) -> tuple[Pose2D, float]:
-        return predict_pose(pose, speed_mps, kappa_achieved_1pm, kappa_cmd_1pm, self._cfg.curvature_lag_s,
-                            self._cfg.preview_time_s)
+        return predict_pose(pose, speed_mps, response, kappa_cmd_1pm, self._cfg.preview_time_s)
 
     def _length_m(self, speed_mps: float) -> float:
         return max(self._cfg.feedback_min_distance_m, abs(speed_mps) * self._cfg.feedback_time_s)

@@ -12,10 +12,9 @@ from closed_loop_common import report, ski_courses
 
 SEEDS = list(range(50))
 GATE_RATE_TARGET = 0.98
-# TARGET is 0 collisions. Achieved with the current defaults: 1 (seed 35: the skied line falls ~0.4 m short
-# of the planned one beside the keep-out disc, whose margin is planner.obstacle_margin_m = 0.3 m). A 0.5 m
-# margin removed it with faster legs but costs gates 5 of seeds 26/28 in tests/planning; left open.
-MAX_COLLISIONS = 1
+# Measured with the defaults: 399/400 gates, 0 collisions, 0 falls; missed: seed 5 gate 7 (an obstacle 5.8 m
+# before the last gate, passed below, leaves the skis 0.07 m short of the gate's pole after it).
+MAX_COLLISIONS = 0
 
 
 @pytest.mark.slow

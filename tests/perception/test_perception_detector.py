@@ -12,7 +12,7 @@ import synth
 from autoski.config import Config, DetectorConfig
 from perception.camera import PinholeCamera
 from perception.detector import GateDetector
-from perception.messages import Detections, GateColor, GateExtent, ObstacleKind, PoleSide, Pose2D
+from perception.messages import CameraPose, Detections, GateColor, GateExtent, ObstacleKind, PoleSide, Pose2D
 from perception.metrics import (
     DetectionSummary,
     MatchCriteria,
@@ -222,3 +222,44 @@ def test_rock_kind() -> None:
     # measured at half resolution: a pixel at the foot is ~0.3 m of range at 10 m
     assert math.dist(got[0].ground_s_m, (9.0, 1.0)) < 0.8 and math.dist(got[1].ground_s_m, (12.0, -3.0)) < 1.0
     assert 0.3 < got[0].radius_m < 0.9
+
+
+def _hard_edged_panel(d_m: float, pole_y_m: float, panel_rgb: tuple[int, int, int], lean_rad: float,
+                      pole_rgb: tuple[int, int, int]) -> tuple[np.ndarray, CameraPose]:
+    """One right-pole panel (it hangs to the left of its pole) at ``d_m`` ahead, point-sampled without
+    anti-aliasing like pybullet's TinyRenderer, its pole rasterised one pixel wide in its own colour."""
+    cam = synth.camera_pose(lean_rad)
+    uu, vv = np.meshgrid(np.arange(CAM.width_px, dtype=np.float64), np.arange(CAM.height_px, dtype=np.float64))
+    rays = CAM.rays(cam, np.stack([uu.ravel(), vv.ravel()], 1))
+    o = np.asarray(cam.position_s_m)
+    lam = (d_m - o[0]) / rays[:, 0]
+    y, z = o[1] + lam * rays[:, 1], o[2] + lam * rays[:, 2]
+    img = np.full((CAM.height_px, CAM.width_px, 3), 245, np.uint8)
+    on = ((pole_y_m <= y) & (y <= pole_y_m + 0.5) & (z >= 1.0) & (z <= 1.75)).reshape(CAM.height_px, CAM.width_px)
+    img[on] = panel_rgb
+    (u0, v0), (u1, v1) = CAM.project(cam, np.array([[d_m, pole_y_m, 0.0], [d_m, pole_y_m, 1.8]]))[0]
+    for v in range(math.ceil(v1), math.floor(v0) + 1):
+        img[v, round(u0 + (u1 - u0) * (v - v0) / (v1 - v0))] = pole_rgb
+    return img, cam
+
+
+def test_far_panel_range_ignores_a_brighter_pole() -> None:
+    """A rasteriser may shade the lit pole brighter than its flat panel (the simulator's blue: colour excess 189
+    on the pole, 134 on the panel). A far panel only a few pixels wide takes its colour level from pixels off
+    its outline, not from the pole strip along its edge, which would shrink its measured height by that ratio
+    and put it a third too far (29 m for 22 m on a recorded run). Its range stays within the pixel
+    quantisation of an 8-10 px tall hard-edged panel, as with a pole darker than the panel."""
+    for lean in (-0.1, 0.0, 0.1):
+        for d in np.arange(18.0, 22.01, 1.0):
+            for y in (-2.0, -3.0, -4.0):
+                ranges = []
+                for pole_rgb in ((26, 54, 229), (14, 30, 130)):  # brighter, darker than the panel
+                    img, cam = _hard_edged_panel(float(d), y, (18, 38, 162), lean, pole_rgb)
+                    det = DET.detect(img, cam, 0.0)
+                    case = (lean, float(d), y, pole_rgb)
+                    assert len(det.gates) == 1 and len(det.gates[0].poles) == 1, case
+                    p = det.gates[0].poles[0]
+                    want = math.hypot(d, y) if p.side is PoleSide.RIGHT else math.hypot(d, y + 0.25)
+                    assert abs(p.range_m - want) < 0.15 * want, (case, p.range_m, want)
+                    ranges.append(p.range_m)
+                assert abs(ranges[0] - ranges[1]) < 0.05 * d, (lean, float(d), y, ranges)

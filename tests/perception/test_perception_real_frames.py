@@ -200,8 +200,6 @@ def _tracker_run(rec: Recording, ev: Evaluation) -> tuple[list[tuple[Pose2D, Tra
     return history, odometry, gates_odo
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: on the course-11 recording one confirmed track (5 hits) "
-                   "sits 2.2 m from the nearest gate, outside the 2 m association; cause not yet found")
 def test_tracker_along_closed_loop_runs(recordings: list[Recording], clean: list[Evaluation]) -> None:
     """Every gate confirmed at least 8 m before the robot reaches it, no id switches, no false confirmed tracks
     (vision: the recorded frames -> detector -> tracker with the observation's noisy, drifting odometry)."""

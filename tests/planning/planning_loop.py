@@ -1,6 +1,7 @@
-"""A kinematic closed loop for the planner tests: unicycle, first-order curvature lag, ground-truth tracks.
+"""A kinematic closed loop for the planner tests: unicycle, curvature dead time and lag, ground-truth tracks.
 
-x' = v cos psi, y' = v sin psi, psi' = v kappa_actual, kappa_actual' = (kappa_cmd - kappa_actual) / tau, with
+x' = v cos psi, y' = v sin psi, psi' = v kappa_actual, kappa_actual' = (kappa_cmd(t - dead) - kappa_actual) / tau
+(dead 0.2 s, tau 0.2 s: the response fitted on the pybullet closed loop, planning/tracking.py), with
 the speed rising from 2 to 6 m/s. Gates and obstacles of a generated course are reported (confirmed, exact)
 when within range ahead and inside the view cone around the heading, at the camera rate. The referee is
 independent of the planner: a gate counts when the mid point crosses its line x = gate.x between the poles,
@@ -10,6 +11,7 @@ an obstacle is hit when the 1.0 m x 0.367 m footprint rectangle intersects its (
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -86,12 +88,12 @@ def speed_profile_mps(t_s: float) -> float:
     return min(6.0, 2.0 + 0.25 * t_s)
 
 
-def run_course(course: Course, config: Config | None = None, tau_s: float = 0.3, dt_s: float = 0.01,
+def run_course(course: Course, config: Config | None = None, tau_s: float = 0.2, dt_s: float = 0.01,
                camera_every: int = 10, range_m: float = 25.0, fov_deg: float = 80.0,
                max_time_s: float = 80.0, planner: Planner | None = None, odometry_noise_m: float = 0.0,
                gate_noise_m: float = 0.0, noise_seed: int = 0,
                record: list[tuple[PlannerInput, PlannerOutput]] | None = None,
-               speed_mps: Callable[[float], float] = speed_profile_mps) -> LoopResult:
+               speed_mps: Callable[[float], float] = speed_profile_mps, dead_time_s: float = 0.2) -> LoopResult:
     """Run the loop to the finish line. Noise (seeded): white odometry position noise and per-report gate
     position errors (the planner sees them, the referee does not). ``record`` collects every (input, output)."""
     config = config or Config()
@@ -101,6 +103,7 @@ def run_course(course: Course, config: Config | None = None, tau_s: float = 0.3,
     x, y = course.start.x_m, course.start.y_m
     psi = math.radians(course.start.heading_deg)
     kappa_act = 0.0
+    in_flight: deque[float] = deque([0.0] * round(dead_time_s / dt_s))
     res = LoopResult(gates_total=len(course.gates))
     res.obstacle_margins_m = [math.inf] * len(course.obstacles)
     next_gate = 0
@@ -134,8 +137,10 @@ def run_course(course: Course, config: Config | None = None, tau_s: float = 0.3,
         if out.kappa_cmd_1pm * last_kappa < 0.0:
             last_sign_change_x = x
         last_kappa = out.kappa_cmd_1pm if out.kappa_cmd_1pm != 0.0 else last_kappa
-        # unicycle with the curvature lag (exact lag, midpoint heading)
-        kappa_act += (out.kappa_cmd_1pm - kappa_act) * (1.0 - math.exp(-dt_s / tau_s))
+        # unicycle with the curvature dead time and lag (exact lag, midpoint heading)
+        in_flight.append(out.kappa_cmd_1pm)
+        acting = in_flight.popleft()
+        kappa_act += (acting - kappa_act) * (1.0 - math.exp(-dt_s / tau_s))
         dpsi = v * kappa_act * dt_s
         mid = psi + 0.5 * dpsi
         xn, yn = x + v * dt_s * math.cos(mid), y + v * dt_s * math.sin(mid)

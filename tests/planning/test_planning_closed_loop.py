@@ -1,7 +1,8 @@
 """Closed loop, kinematic: the planner skis generated courses (DESIGN.md section 5, the planner's figures).
 
-The plant (planning_loop.py): unicycle x' = v cos psi, y' = v sin psi, psi' = v kappa_actual, kappa_actual a
-first-order lag (tau 0.3 s) of the command, v rising from 2 to 6 m/s at 0.25 m/s^2. Gates and obstacles of
+The plant (planning_loop.py): unicycle x' = v cos psi, y' = v sin psi, psi' = v kappa_actual, kappa_actual the
+command delayed by 0.2 s then lagged (tau 0.2 s), as fitted on the pybullet closed loop, v rising from 2 to
+6 m/s at 0.25 m/s^2. Gates and obstacles of
 ``sim.course.generate_course(seed)`` (seeds 0-29, seed % 3 obstacles) are reported as confirmed tracks at
 10 Hz when within 25 m ahead and +-40 deg of the heading. The referee is independent of the planner: a gate
 counts when the mid point crosses its line x = gate.x between the poles; an obstacle is hit when the
@@ -42,17 +43,22 @@ def test_every_gate_passed_and_no_obstacle_hit_on_30_courses(capsys: pytest.Capt
     assert obstacle > 0.15  # regression guard (measured 0.28 m; the keep-out margin is 0.3 m)
 
 
-@pytest.mark.parametrize(("tau_s", "odometry_noise_m", "gate_noise_m"),
-                         [(0.2, 0.0, 0.0), (0.4, 0.0, 0.0), (0.3, 0.02, 0.05)])
-def test_robust_to_the_lag_and_to_noise(tau_s: float, odometry_noise_m: float, gate_noise_m: float,
-                                        capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(("dead_time_s", "tau_s", "odometry_noise_m", "gate_noise_m"),
+                         [(0.1, 0.2, 0.0, 0.0), (0.3, 0.2, 0.0, 0.0), (0.2, 0.3, 0.0, 0.0), (0.0, 0.4, 0.0, 0.0),
+                          (0.2, 0.2, 0.02, 0.05)])
+def test_robust_to_the_lag_and_to_noise(dead_time_s: float, tau_s: float, odometry_noise_m: float,
+                                        gate_noise_m: float, capsys: pytest.CaptureFixture[str]) -> None:
+    """The planner models a 0.2 s dead time and a 0.2 s lag; the plant's delays depart from that by +-0.1 s, or
+    the whole delay is a lag."""
     seeds = range(10)
     results = {s: run_course(generate_course(s, GeneratorSpec(obstacles=s % 3)), tau_s=tau_s,
-                             odometry_noise_m=odometry_noise_m, gate_noise_m=gate_noise_m, noise_seed=s)
+                             dead_time_s=dead_time_s, odometry_noise_m=odometry_noise_m, gate_noise_m=gate_noise_m,
+                             noise_seed=s)
                for s in seeds}
     gate, obstacle, bad = summary(results)
     with capsys.disabled():
-        print(f"\n[planning closed loop] tau {tau_s} s, odometry noise {odometry_noise_m} m, gate noise "
-              f"{gate_noise_m} m, seeds 0-9: least gate margin {gate:.3f} m, least obstacle distance "
+        print(f"\n[planning closed loop] dead time {dead_time_s} s, tau {tau_s} s, odometry noise "
+              f"{odometry_noise_m} m, gate noise {gate_noise_m} m, "
+              f"seeds 0-9: least gate margin {gate:.3f} m, least obstacle distance "
               f"{obstacle:.3f} m")
     assert not bad, bad

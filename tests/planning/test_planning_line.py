@@ -8,6 +8,7 @@ curvature before each gate (turning around a right pole is a right turn, kappa <
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -41,10 +42,11 @@ def min_distance(line: PlannedLine, center: tuple[float, float]) -> float:
 
 
 def plan(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], speed: float = 4.0,
-         sides: dict[int, int] | None = None) -> PlannedLine:
-    return plan_line(start, windows, keepouts, windows[-1].x_m + PC.horizon_extension_m, SETTINGS,
+         sides: dict[int, int] | None = None, commit_distance_m: float = 0.0,
+         settings: LineSettings = SETTINGS) -> PlannedLine:
+    return plan_line(start, windows, keepouts, windows[-1].x_m + PC.horizon_extension_m, settings,
                      BOUNDS.along_line(start.x_m, speed, 0.0, PC.line_bound_fraction),
-                     BOUNDS.at_speed(speed).target_bound_1pm, sides)
+                     BOUNDS.at_speed(speed).target_bound_1pm, sides, commit_distance_m)
 
 
 def course_windows(seed: int, k: int) -> tuple[list[GateGeometry], list[PassageWindow], LineStart]:
@@ -163,6 +165,37 @@ def test_obstacle_on_the_line_bends_it_and_sides_stick() -> None:
     # a disc exactly on the line: both sides cost about the same, the previous choice is kept either way
     for prev in (-1, 1):
         assert plan(start, ws, [disc], sides={5: prev}).sides[5] == prev
+
+
+def test_a_committed_side_is_kept_unless_it_cannot_clear_the_disc() -> None:
+    """A disc 0.5 m above the straight line to a gate 30 m ahead: free, the line passes below it. Chosen above
+    before and within the commit distance, the line keeps above (and clears it); beyond the commit distance
+    the cheaper side wins despite the hysteresis."""
+    ws = passage_windows([GateGeometry(0, (30.0, 0.0), 4.0)], (0.0, 0.0), PC.passage_margin_m,
+                         PC.window_margin_m, 1)
+    start = LineStart(0.0, 0.0, 0.0, 0.0)
+    disc = KeepOut(3, (14.0, 0.5), 0.6 + GROW_M)
+    assert plan(start, ws, [disc]).sides[3] == -1
+    assert plan(start, ws, [disc], sides={3: 1}, commit_distance_m=10.0).sides[3] == -1  # not committed yet
+    kept = plan(start, ws, [disc], sides={3: 1}, commit_distance_m=15.0)
+    assert kept.sides[3] == 1 and kept.status is LineStatus.BENT_BY_OBSTACLE
+    assert min_distance(kept, disc.center_w_m) >= disc.radius_m - 1e-9
+
+
+def test_a_committed_side_the_skis_cannot_reach_is_given_up() -> None:
+    """5 m before a disc just above the line at 6 m/s (the skis move the line at most kappa d^2 / 2 = 0.87 m
+    sideways there): above is out of reach, below is not. The committed side yields, unless the tolerance
+    accepts the whole shortfall."""
+    ws = passage_windows([GateGeometry(0, (30.0, 0.0), 4.0)], (0.0, 0.0), PC.passage_margin_m,
+                         PC.window_margin_m, 1)
+    start = LineStart(0.0, 0.0, 0.0, 0.0)
+    disc = KeepOut(4, (5.0, 0.6), 1.0)
+    switched = plan(start, ws, [disc], speed=6.0, sides={4: 1}, commit_distance_m=20.0)
+    assert switched.sides[4] == -1 and switched.status is not LineStatus.OBSTACLE_TOO_CLOSE
+    assert min_distance(switched, disc.center_w_m) >= disc.radius_m - 1e-9
+    tolerant = replace(SETTINGS, commit_tolerance_m=5.0)
+    stubborn = plan(start, ws, [disc], speed=6.0, sides={4: 1}, commit_distance_m=20.0, settings=tolerant)
+    assert stubborn.sides[4] == 1 and stubborn.status is LineStatus.OBSTACLE_TOO_CLOSE
 
 
 def test_far_obstacles_do_not_bend_the_line() -> None:
