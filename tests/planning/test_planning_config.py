@@ -10,7 +10,8 @@ from autoski.config import Config, ConfigError, replace_path
 def test_defaults_are_consistent() -> None:
     pc = Config().planner
     assert pc.min_window_margin_m <= pc.window_margin_m <= pc.passage_margin_m
-    assert pc.max_lateral_accel_mps2 == 2.5
+    assert pc.max_lateral_accel_mps2 == 3.0
+    assert pc.side_commit_tolerance_m <= pc.obstacle_margin_m
 
 
 @pytest.mark.parametrize(("key", "value", "words"), [
@@ -18,6 +19,8 @@ def test_defaults_are_consistent() -> None:
     ("planner.min_window_margin_m", 0.5, "window_margin_m"),
     ("planner.smoothing.max_rate_1pmps", 0.0, "outside the allowed range"),
     ("planner.tracking.curvature_lag_s", -0.1, "outside the allowed range"),
+    ("planner.tracking.curvature_dead_time_s", 2.5, "outside the allowed range"),
+    ("planner.side_commit_tolerance_m", 0.4, "obstacle_margin_m"),
 ])
 def test_bad_values_name_the_key(key: str, value: float, words: str) -> None:
     with pytest.raises(ConfigError) as err:
