@@ -560,7 +560,7 @@ class PathTrackingConfig:
 class PlannerConfig:
     """Gates and obstacles to a ruckig-smoothed curvature command (planning/, DESIGN.md section 5)."""
 
-    max_lateral_accel_mps2: float = fld(3.0, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
+    max_lateral_accel_mps2: float = fld(2.75, lo=0.1, hi=30.0, unit="m/s^2", doc="stability bound on v^2 kappa")
     passage_margin_m: float = fld(0.7, lo=0.0, hi=5.0, unit="m",
                                   doc="passage point: this far inside the turning pole (the line is drawn to it)")
     window_margin_m: float = fld(0.3, lo=0.0, hi=5.0, unit="m",

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
@@ -52,6 +52,9 @@ from perception.obstacles import ObstacleTracker
 FloatArray = npt.NDArray[np.float64]
 
 GATED_OUT_COST = 1.0e6  # finite: linear_sum_assignment must never see inf or NaN
+EXP_REPEAT = True
+EXP_MODE = 'pole'
+EXP_CONF_SIGMA = 0.75
 
 _H_BOTH = np.eye(3)
 _H_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])  # left pole = (x, y + w/2)
@@ -126,6 +129,40 @@ class GateMeasurementModel:
                 Measurement(np.array([wx, wy - half]), _H_RIGHT, R, det.color, False)]
 
 
+def _repeat_inflated(m: "Measurement", pose: Pose2D, range_m: float, earlier: list[float]) -> FloatArray:
+    dx, dy = float(m.z[0]) - pose.x_m, float(m.z[1]) - pose.y_m
+    n = math.hypot(dx, dy)
+    if n < 1e-9 or not EXP_REPEAT:
+        return m.R
+    ux, uy = dx / n, dy / n
+    R = m.R
+    s2 = ux * ux * R[0, 0] + 2 * ux * uy * R[0, 1] + uy * uy * R[1, 1]
+    s = math.sqrt(s2)
+    k = sum(1 for r in earlier if abs(r - range_m) < s)
+    if k == 0:
+        return R
+    out = R.copy()
+    out[0, 0] += k * s2 * ux * ux
+    out[0, 1] += k * s2 * ux * uy
+    out[1, 0] += k * s2 * ux * uy
+    out[1, 1] += k * s2 * uy * uy
+    return out
+
+
+def _localised(tr: "_Track") -> bool:
+    if EXP_CONF_SIGMA is None:
+        return True
+    P = tr.kf.P
+    a, p01, p02, p11, p12, p22 = (float(v) for v in (P[0, 0], P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 2]))
+    best = math.inf
+    for sgn in ((0.0,) if EXP_MODE == "centre" else (0.5, -0.5)):
+        b = p01 + sgn * p02
+        c = p11 + 2 * sgn * p12 + sgn * sgn * p22
+        lam = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+        best = min(best, lam)
+    return best <= EXP_CONF_SIGMA ** 2
+
+
 @dataclass(eq=False)
 class _Track:
     track_id: int
@@ -140,6 +177,7 @@ class _Track:
     t_s: float = 0.0
 
     color: GateColor = GateColor.RED
+    hit_ranges: list[float] = field(default_factory=list)
 
     def vote(self, color: GateColor) -> None:
         """Count one more sighting in ``color``; the track's colour is the most voted (ties: seen first)."""
@@ -385,7 +423,10 @@ class GateTracker:
                 continue
             m = meas[j][assoc.hypothesis_of[j]]
             tr = tracks[ti]
-            tr.kf.update(m.z, R=m.R, H=m.H)
+            rng_j = detections.gates[j].range_m
+            tr.kf.update(m.z, R=_repeat_inflated(m, pose, rng_j, tr.hit_ranges), H=m.H)
+            tr.hit_ranges.append(rng_j)
+            del tr.hit_ranges[:-32]
             tr.vote(m.color)
             tr.hits += 1
             tr.misses = 0
@@ -394,7 +435,7 @@ class GateTracker:
         for ti, tr in enumerate(tracks):
             if tr.status is TrackStatus.TENTATIVE and (hit[ti] or expected[ti]):
                 tr.window.append(bool(hit[ti]))
-                if sum(tr.window) >= cfg.confirm_hits:
+                if sum(tr.window) >= cfg.confirm_hits and _localised(tr):
                     tr.status = TrackStatus.CONFIRMED
             elif not hit[ti] and expected[ti]:
                 tr.misses += 1
@@ -419,6 +460,7 @@ class GateTracker:
             if not m.can_initiate or detections.gates[j].range_m > cfg.max_init_range_m:
                 continue
             new = self.initiator.initiate(m, self._next_id, t)
+            new.hit_ranges.append(detections.gates[j].range_m)
             if any(math.hypot(new.kf.x[0] - k.kf.x[0], new.kf.x[1] - k.kf.x[1]) < cfg.min_separation_m for k in kept):
                 continue
             kept.append(new)

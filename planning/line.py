@@ -288,7 +288,7 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
     committed = {d.obstacle_id: prev[d.obstacle_id] for d in keepouts
                  if d.obstacle_id in prev and d.center_w_m[0] - start.x_m <= commit_distance_m}
     line = _best_line(start, windows, keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev, committed,
-                      NO_ID, commit_distance_m)
+                      NO_ID)
     if not windows or windows[0].gate_id not in line.unreachable_gate_ids:
         return line
     w0 = windows[0]
@@ -296,16 +296,16 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
     d = max(wm - settings.min_window_margin_m, 0.0)
     wide = replace(w0, lo_y_m=w0.lo_y_m - d, hi_y_m=w0.hi_y_m + d)
     line = _best_line(start, [wide, *windows[1:]], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm,
-                      prev, committed, NO_ID, commit_distance_m)
+                      prev, committed, NO_ID)
     if w0.gate_id not in line.unreachable_gate_ids or len(windows) < 2:
         return line
     return _best_line(start, windows[1:], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev,
-                      committed, w0.gate_id, commit_distance_m)
+                      committed, w0.gate_id)
 
 
 def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
                settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float, prev: dict[int, int],
-               committed: dict[int, int], dropped_gate_id: int, commit_distance_m: float = 0.0) -> PlannedLine:
+               committed: dict[int, int], dropped_gate_id: int) -> PlannedLine:
     pr = _problem(start, windows, x_end_m, settings, reach_kappa_1pm)
     xs, fixed, P, b = pr.xs, pr.fixed, pr.P, pr.b
     h = settings.step_m
@@ -315,9 +315,9 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     relevant = [d for d in keepouts
                 if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
     disc_data = {d.obstacle_id: _disc_bounds(xs, h, d) for d in relevant}
-    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess), or
-    # within the commit distance
-    committed_x = max(windows[-1].x_m if windows else -math.inf, start.x_m + commit_distance_m)
+    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess: the next
+    # gate may call for the other side)
+    committed_x = windows[-1].x_m if windows else -math.inf
     sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
 
     def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:

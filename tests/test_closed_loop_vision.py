@@ -1,7 +1,7 @@
 """Issue "Closed-loop autonomy": vision in the loop (camera, detector, tracker), 20 generated courses.
 
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``, seeds 100-119: at least 95 % of the gates
-passed, no fall. The failures are printed with their causes (run with ``-s``). Two worker processes; a
+passed, no fall, no obstacle collision. The failures are printed with their causes (run with ``-s``). Two worker processes; a
 vision episode takes about 6-10 s of wall time, so about 2-2.5 minutes on two cores.
 """
 
@@ -11,16 +11,17 @@ import pytest
 from closed_loop_common import report, ski_courses
 
 SEEDS = list(range(100, 120))
-# TARGET is 0.95. Achieved with the current defaults: 149/160 = 0.931 (one gate missed on seeds 100, 101,
-# 104, 110, 113 and 115 (gate 4 each), 112 (gate 6), four on 116; late turns and gates given up after an
-# obstacle-side choice). The assertion holds what is achieved until that is closed.
-GATE_RATE_TARGET = 0.93
+# Measured with the defaults: 158/160 = 0.988, no collision, no fall, least true stability index 0.31.
+# Missed: seed 104 gate 5 and seed 110 gate 4 (both right after an obstacle passed on the side away from the
+# next gate: the turn back comes too late at 6 m/s). The issue's target:
+GATE_RATE_TARGET = 0.95
 
 
 @pytest.mark.slow
 def test_vision_closed_loop_20_courses() -> None:
     results = ski_courses(SEEDS, "vision")
-    rate, _collisions, falls = report(results, "vision, seeds 100-119")
+    rate, collisions, falls = report(results, "vision, seeds 100-119")
     assert not [r.seed for r in results if r.error], "episodes ended in an error"
     assert falls == 0
+    assert collisions == 0
     assert rate >= GATE_RATE_TARGET

@@ -10,7 +10,7 @@ from autoski.config import Config, ConfigError, replace_path
 def test_defaults_are_consistent() -> None:
     pc = Config().planner
     assert pc.min_window_margin_m <= pc.window_margin_m <= pc.passage_margin_m
-    assert pc.max_lateral_accel_mps2 == 3.0
+    assert pc.max_lateral_accel_mps2 == 2.75
     assert pc.side_commit_tolerance_m <= pc.obstacle_margin_m
 
 

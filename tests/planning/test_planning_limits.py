@@ -53,16 +53,16 @@ def test_ski_bound_is_howe_at_maximum_edging() -> None:
     assert 1.0 / expected == pytest.approx(6.54, abs=0.01)
 
 
-@pytest.mark.parametrize(("v", "kappa"), [(0.0, None), (3.0, None), (4.0, None), (5.0, 3.0 / 25.0), (6.0, 3.0 / 36.0)])
+@pytest.mark.parametrize(("v", "kappa"), [(0.0, None), (3.0, None), (4.0, None), (5.0, 2.75 / 25.0), (6.0, 2.75 / 36.0)])
 def test_bound_in_force(v: float, kappa: float | None) -> None:
-    # the ski bound (1/6.54 m) holds up to v = sqrt(3.0 * 6.54) = 4.43 m/s, then 3.0 / v^2 (the default bound on
-    # v^2 kappa is 3.0 m/s^2)
-    assert A_LAT == 3.0
+    # the ski bound (1/6.54 m) holds up to v = sqrt(2.75 * 6.54) = 4.24 m/s, then 2.75 / v^2 (the default bound
+    # on v^2 kappa is 2.75 m/s^2)
+    assert A_LAT == 2.75
     lim = CurvatureBounds.from_config(CFG).at_speed(v)
     k_ski = howe_kappa_by_hand(35.0, 88.29, 25000.0)
     assert lim.kappa_max_1pm == pytest.approx(kappa if kappa is not None else k_ski, rel=1e-12)
     vb = v + SM.speed_margin_mps
-    assert lim.target_bound_1pm == pytest.approx((1.0 - SM.bound_shrink) * min(k_ski, 3.0 / vb**2), rel=1e-12)
+    assert lim.target_bound_1pm == pytest.approx((1.0 - SM.bound_shrink) * min(k_ski, 2.75 / vb**2), rel=1e-12)
     assert lim.target_bound_1pm < lim.kappa_max_1pm
     assert (lim.rate_max_1pmps, lim.accel_max_1pmps2, lim.jerk_max_1pmps3) == (
         SM.max_rate_1pmps, SM.max_accel_1pmps2, SM.max_jerk_1pmps3)
