@@ -1,6 +1,7 @@
 """Drivers built on the stability controller: the bridge from the simulator's observation to the
-controller's input, a sinusoidal-curvature open loop (issue "Stability control", item 6), and the
-full autonomy stack (perception, planning, control) of the closed loop.
+controller's input, a sinusoidal-curvature open loop (issue "Stability control", item 6), the full
+autonomy stack (perception, planning, control) of the closed loop, and a command replay that skis a recorded
+run's curvature commands again (the paper's second run, "in both cases performed turns were the same").
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 from autoski.config import Config
 from autoski.perception_pipeline import PerceptionPipeline
 from autoski.runner import DriverInfo
+from autoski.trace import TraceRow
 from control.controller import StabilityController
 from control.messages import ControllerInput, ControllerOutput
 from perception.messages import PerceptionSource, Pose2D, TrackList
@@ -82,6 +84,8 @@ class Autonomy:
         self.passage_points: dict[int, tuple[float, float]] = {}
         self._frames_every = 10
         self._tick = 0
+        self._confirmed = (self.tracks, 0)  # the last track list and its number of confirmed tracks
+        self._passages: object = None  # the last plan's passages, already in passage_points
 
     def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
         self._planner = Planner(config)
@@ -91,6 +95,8 @@ class Autonomy:
         self.passage_points = {}
         self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
         self._tick = 0
+        self._confirmed = (self.tracks, 0)
+        self._passages = None
 
     @property
     def perception(self) -> PerceptionPipeline:
@@ -108,12 +114,43 @@ class Autonomy:
         plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
                                                tracks=self.tracks))
         self.last_plan = plan
-        for p in plan.passages:
-            self.passage_points[p.gate_id] = p.passage_w_m
+        if plan.passages is not self._passages:  # a plan between replans carries the same passages
+            self._passages = plan.passages
+            for p in plan.passages:
+                self.passage_points[p.gate_id] = p.passage_w_m
+        if self._confirmed[0] is not self.tracks:  # the tracks change at the camera rate
+            self._confirmed = (self.tracks, len(self.tracks.confirmed()))
         kappa = plan.kappa_cmd_1pm
         out = self._controller.step(controller_input(obs, kappa))
         return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
-                                                tracks_confirmed=len(self.tracks.confirmed()))
+                                                tracks_confirmed=self._confirmed[1])
 
     def summary(self) -> dict[str, Any]:
         return self.perception.summary() if self._perception is not None else {"mode": "none"}
+
+
+class CommandReplay:
+    """Skis the curvature commands of a recorded run again, tick by tick, through the stability controller:
+    the same turns with another controller setting (the paper's second run: "in both cases performed turns
+    were the same"). No perception or planner; past the recording the last command is held."""
+
+    def __init__(self, rows: list[TraceRow]) -> None:
+        if not rows:
+            raise ValueError("a command replay needs a recorded run")
+        self._kappas = [r.kappa_cmd_1pm if math.isfinite(r.kappa_cmd_1pm) else 0.0 for r in rows]
+        self._controller: StabilityController | None = None
+        self._tick = 0
+
+    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
+        self._controller = StabilityController(config)
+        self._tick = 0
+
+    def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
+        assert self._controller is not None
+        kappa = self._kappas[min(self._tick, len(self._kappas) - 1)]
+        self._tick += 1
+        out = self._controller.step(controller_input(result.observation, kappa))
+        return joint_command(out), control_info(out, kappa, planner_status="command_replay")
+
+    def summary(self) -> dict[str, Any]:
+        return {"mode": "command_replay"}

@@ -310,7 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper = sub.add_parser("paper", help="the paper's experiment: locked vs controlled torso on its test course")
     paper.add_argument("--course", default="courses/paper.yaml", metavar="FILE")
     paper.add_argument("--config", metavar="FILE")
-    paper.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode (default vision)")
+    paper.add_argument("--perception", choices=["vision", "oracle"], default="oracle",
+                       help="perception.mode (default oracle: the paper's simulation knew its gates)")
     paper.add_argument("--out", required=True, metavar="DIR")
     paper.add_argument("--force", action="store_true")
     paper.set_defaults(func=cmd_paper)

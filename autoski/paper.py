@@ -1,8 +1,12 @@
 """``autoski paper``: the paper's section 4 with the full stack (vision in the loop by default).
 
-The test course (``courses/paper.yaml``: skis with a 9 m sidecut, start at 2 m/s on a 6 deg slope,
-speed rising to about 5 m/s) is skied twice with the same config, seed and course, once with the
-trunk locked at zero and once with the trunk controlled by the fuzzy regulator. Written:
+The test course (``courses/paper.yaml``: skis with a 9 m sidecut, start at 2 m/s on a 5 deg slope,
+speed rising to about 4-5 m/s, the first two turns tight at low speed) is skied twice with the same
+config, seed and course. First with the trunk locked at zero and the full stack (perception, planner,
+stability controller); then with the trunk controlled by the fuzzy regulator on the same turns: the
+first run's curvature commands are replayed tick by tick through the stability controller
+(``autoski.autonomy.CommandReplay``; the paper: "in both cases performed turns were the same"), so the
+two runs differ only by what the trunk does. Written:
 ``locked/`` and ``controlled/`` run directories, ``comparison.json``, ``fig9_track.png`` (both
 tracks), ``fig10_forces.png`` (forces perpendicular to each ski, both runs), ``fig11_zmp.png``
 (true ZMP of both runs with the edging angle in degrees / 20, as the paper's Fig. 11).
@@ -16,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from autoski.autonomy import Autonomy
+from autoski.autonomy import Autonomy, CommandReplay
 from autoski.config import Config, replace_path
 from autoski.plots import course_map, forces_plot, zmp_plot
 from autoski.rundir import write_json, write_run
@@ -63,16 +67,19 @@ def outer_ski_fraction(rows: list[TraceRow], course: Course, turns: int) -> floa
 
 def run_paper(course: Course, config: Config, out: Path, progress: bool) -> dict[str, Any]:
     results: dict[str, EpisodeResult] = {}
-    autonomies: dict[str, Autonomy] = {}
+    first = Autonomy()
     for torso in TORSO_MODES:
         cfg = replace_path(config, "controller.torso", torso, "paper")
-        autonomy = Autonomy()
-        results[torso] = run_episode(course, cfg, cfg.run.seed, autonomy, render=cfg.perception.mode == "vision",
-                                     progress=progress)
-        autonomies[torso] = autonomy
+        if torso == TORSO_MODES[0]:
+            driver: Autonomy | CommandReplay = first
+            render = cfg.perception.mode == "vision"
+        else:
+            driver = CommandReplay(results[TORSO_MODES[0]].rows)
+            render = False
+        results[torso] = run_episode(course, cfg, cfg.run.seed, driver, render=render, progress=progress)
         run_dir = out / torso
         run_dir.mkdir(parents=True, exist_ok=True)
-        points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
+        points = [first.passage_points[k] for k in sorted(first.passage_points)]
         write_run(run_dir, course, cfg, results[torso], label=f"torso {torso}", passage_points=points)
     locked, controlled = results["locked"], results["controlled"]
     comparison = {

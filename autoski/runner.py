@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from autoski.config import Config
 from autoski.metrics import episode_metrics
-from autoski.trace import TraceRow
+from autoski.trace import TraceRow, trace_row
 from sim.course import Course
 from sim.messages import EpisodeStatus, JointCommand, StepResult
 from sim.simulator import Simulator
@@ -64,15 +64,16 @@ FrameHook = Callable[[StepResult, DriverInfo], None]
 def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
     tr = result.truth
     ob = result.observation
-    return TraceRow(
-        t_s=tr.t_s, x_m=tr.x_m, y_m=tr.y_m, heading_rad=tr.heading_rad, speed_mps=tr.speed_mps,
-        edging_rad=tr.edging_rad, trunk_rad=tr.trunk_rad, kappa_cmd_1pm=info.kappa_cmd_1pm, radius_m=tr.radius_m,
-        f_left_n=tr.f_left_n, f_right_n=tr.f_right_n, zmp_y_true_m=tr.zmp_y_m, zmp_y_est_m=info.zmp_y_est_m,
-        stability_index=info.stability_index, stability_index_true=tr.stability_index, kappa_1pm=tr.kappa_1pm,
-        leg_left_m=ob.leg_left_m, leg_right_m=ob.leg_right_m, leg_left_cmd_m=cmd.leg_left_m,
-        leg_right_cmd_m=cmd.leg_right_m, trunk_cmd_rad=cmd.trunk_rad, edging_cmd_rad=info.edging_cmd_rad,
-        lateral_accel_mps2=tr.lateral_accel_mps2, skidding=int(tr.skidding), next_gate=tr.next_gate,
-        planner_status=info.planner_status, tracks_confirmed=info.tracks_confirmed)
+    return trace_row({
+        "t_s": tr.t_s, "x_m": tr.x_m, "y_m": tr.y_m, "heading_rad": tr.heading_rad, "speed_mps": tr.speed_mps,
+        "edging_rad": tr.edging_rad, "trunk_rad": tr.trunk_rad, "kappa_cmd_1pm": info.kappa_cmd_1pm,
+        "radius_m": tr.radius_m, "f_left_n": tr.f_left_n, "f_right_n": tr.f_right_n, "zmp_y_true_m": tr.zmp_y_m,
+        "zmp_y_est_m": info.zmp_y_est_m, "stability_index": info.stability_index,
+        "stability_index_true": tr.stability_index, "kappa_1pm": tr.kappa_1pm, "leg_left_m": ob.leg_left_m,
+        "leg_right_m": ob.leg_right_m, "leg_left_cmd_m": cmd.leg_left_m, "leg_right_cmd_m": cmd.leg_right_m,
+        "trunk_cmd_rad": cmd.trunk_rad, "edging_cmd_rad": info.edging_cmd_rad,
+        "lateral_accel_mps2": tr.lateral_accel_mps2, "skidding": int(tr.skidding), "next_gate": tr.next_gate,
+        "planner_status": info.planner_status, "tracks_confirmed": info.tracks_confirmed})
 
 
 def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, render: bool,

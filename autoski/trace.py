@@ -49,6 +49,14 @@ class TraceRow:
 COLUMNS = tuple(f.name for f in dataclasses.fields(TraceRow))
 
 
+def trace_row(values: dict[str, object]) -> TraceRow:
+    """``TraceRow(**values)`` without the frozen dataclass's per-field ``object.__setattr__`` (a row is built
+    every control tick: 0.4 us instead of 5). ``values`` must hold every field, and only those."""
+    row = object.__new__(TraceRow)
+    row.__dict__.update(values)
+    return row
+
+
 def _fmt(value: object) -> str:
     if isinstance(value, float):
         if math.isnan(value):

@@ -86,6 +86,19 @@ from control.stability import (
 )
 from control.zmp import GRAVITY_MPS2, ZmpStatus, lateral_gravity, newton_euler
 
+# the status bits as plain ints while a tick runs (``ControlStatus`` once, at the end: Flag arithmetic is slow)
+_EDGING_BALANCED = ControlStatus.EDGING_BALANCED.value
+_EDGING_CAPPED = ControlStatus.EDGING_CAPPED.value
+_EDGING_MISMATCH = ControlStatus.EDGING_MISMATCH.value
+_EDGING_REDUCED = ControlStatus.EDGING_REDUCED.value
+_EDGING_SATURATED = ControlStatus.EDGING_SATURATED.value
+_FUZZY_NO_RULE = ControlStatus.FUZZY_NO_RULE.value
+_LEGS_RATE_LIMITED = ControlStatus.LEGS_RATE_LIMITED.value
+_NO_SUPPORT = ControlStatus.NO_SUPPORT.value
+_TIME_STEP_INVALID = ControlStatus.TIME_STEP_INVALID.value
+_TORSO_SATURATED = ControlStatus.TORSO_SATURATED.value
+_TRUNK_RATE_LIMITED = ControlStatus.TRUNK_RATE_LIMITED.value
+_ZMP_OUTSIDE = ControlStatus.ZMP_OUTSIDE.value
 NO_SUPPORT_STABILITY_INDEX = -1.0  # reported when the estimated normal force is not positive
 MAX_STEP_S = 1.0                   # a larger (or non-positive) time step is replaced by the nominal one
 
@@ -205,10 +218,16 @@ class StabilityController:
     def edging_for_command(self, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
                            gravity_z_mps2: float) -> tuple[float, float, float, float, ControlStatus]:
         """The legs' chain before the fuzzy correction: (feed-forward, balanced, capped, depth, status)."""
-        status = ControlStatus.OK
+        ff, balanced, capped, depth, status = self._edging_chain(kappa_1pm, speed_mps, gravity_y_mps2, gravity_z_mps2)
+        return ff, balanced, capped, depth, ControlStatus(status)
+
+    def _edging_chain(self, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
+                      gravity_z_mps2: float) -> tuple[float, float, float, float, int]:
+        """``edging_for_command`` with the status as ``ControlStatus`` bits."""
+        status = 0
         cmd = self.inverse.edging(kappa_1pm, speed_mps, gravity_z_mps2)
         if cmd.status is EdgingStatus.SATURATED:
-            status |= ControlStatus.EDGING_SATURATED
+            status |= _EDGING_SATURATED
         ff = cmd.edging_rad
         balanced = ff
         if self.tolerance > 0.0 and abs(ff) >= INVERSE_REGION_RAD and cmd.status is EdgingStatus.OK:
@@ -217,24 +236,24 @@ class StabilityController:
             balanced = balanced_edging(self.model, self.ski, ff, hi, speed_mps, cmd.depth_m, gravity_y_mps2,
                                        gravity_z_mps2)
             if balanced != ff:
-                status |= ControlStatus.EDGING_BALANCED
+                status |= _EDGING_BALANCED
         capped = stable_edging(self.model, self.ski, balanced, speed_mps, cmd.depth_m, gravity_y_mps2,
                                gravity_z_mps2, self.index_floor)
         if capped != balanced:
-            status |= ControlStatus.EDGING_CAPPED
+            status |= _EDGING_CAPPED
         return ff, balanced, capped, cmd.depth_m, status
 
     def advance(self, state: ControllerState, inp: ControllerInput) -> tuple[ControllerState, ControllerOutput]:
         """The pure tick: (state, input) -> (next state, output); ``self`` holds only constants."""
         model = self.model
-        status = ControlStatus.OK
+        status = 0
         started = state.started
         dt = inp.t_s - state.t_s
         if not started:
             dt = self.nominal_dt_s
         elif not 0.0 < dt <= MAX_STEP_S:
             dt = self.nominal_dt_s
-            status |= ControlStatus.TIME_STEP_INVALID
+            status |= _TIME_STEP_INVALID
         v = inp.speed_mps
 
         # ---- 1. ZMP estimate, stability index, movement ----------------------------------------------
@@ -255,7 +274,7 @@ class StabilityController:
         deficit = theta - inp.edging_rad
         roll_deficit = state.roll_deficit_rad
         if abs(deficit) > self.mismatch_rad:
-            status |= ControlStatus.EDGING_MISMATCH
+            status |= _EDGING_MISMATCH
         elif started:
             roll_deficit += dt / (self.compliance_tau_s + dt) * (_clip(deficit, -self.deficit_max_rad,
                                                                        self.deficit_max_rad) - roll_deficit)
@@ -274,14 +293,14 @@ class StabilityController:
         else:
             zmp_y = upright_y = region.msp_y_m
             index = index_upright = NO_SUPPORT_STABILITY_INDEX
-            status |= ControlStatus.NO_SUPPORT
+            status |= _NO_SUPPORT
         if index < 0.0:
-            status |= ControlStatus.ZMP_OUTSIDE
+            status |= _ZMP_OUTSIDE
         jerk = filtered_rate(state.radial_accel_mps2, a_r, state.radial_jerk_mps3, dt, self.rate_tau_s) \
             if started else 0.0
 
         # ---- 2. edging: inverse interaction model, balance within the tolerance, stability cap -------
-        ff, balanced, capped, depth, edging_status = self.edging_for_command(inp.kappa_cmd_1pm, v, gy, gz)
+        ff, balanced, capped, depth, edging_status = self._edging_chain(inp.kappa_cmd_1pm, v, gy, gz)
         status |= edging_status
 
         # ---- 3. need: the legs alone (trunk upright), now, on the way and where the legs are heading ---
@@ -332,7 +351,7 @@ class StabilityController:
         q_free = _minimax_lean(es, ks)
         trunk_balance = _clip(q_free, -limit, limit)
         if trunk_balance != q_free:
-            status |= ControlStatus.TORSO_SATURATED
+            status |= _TORSO_SATURATED
         need_rate = filtered_rate(state.need_index, need, state.need_index_rate_1ps, dt, self.rate_tau_s) \
             if started else 0.0
         # what the trunk's best lean (within its range) leaves of the goal's instability: the legs' business
@@ -349,7 +368,7 @@ class StabilityController:
         fz = self.fuzzy.evaluate_split((need, need_rate, movement, saturation),
                                        (index_best, need_rate, movement, saturation_goal))
         if fz.status is not FuzzyStatus.OK:
-            status |= ControlStatus.FUZZY_NO_RULE
+            status |= _FUZZY_NO_RULE
         # the trunk's authority is released slowly: a need that flickers above the threshold within a turn
         # does not send the trunk back and forth (each start pushes the ZMP the wrong way)
         w_fuzzy = _clip(fz.trunk, 0.0, 1.0)
@@ -363,13 +382,13 @@ class StabilityController:
         trunk_target = 0.0 if self.locked else w_trunk * trunk_balance
         trunk_ref = self.trunk_axis.step(trunk_ref, trunk_target, dt)
         if abs(trunk_ref.value - trunk_target) > 1e-9:
-            status |= ControlStatus.TRUNK_RATE_LIMITED
+            status |= _TRUNK_RATE_LIMITED
 
         # ---- 6. legs: fuzzy correction, inverse kinematics ------------------------------------------
         reduced = max(0.0, abs(capped) - u_legs * self.correction_max_rad)
         target = math.copysign(reduced, capped)
         if reduced < abs(capped):
-            status |= ControlStatus.EDGING_REDUCED
+            status |= _EDGING_REDUCED
         stroke = self.stroke_m
         if started:
             legs_ref = state.legs
@@ -382,7 +401,7 @@ class StabilityController:
         # ---- 7. smooth references ------------------------------------------------------------------------
         legs_ref = self.legs_axis.step(legs_ref, delta_target, dt)
         if abs(legs_ref.value - delta_target) > 1e-9:
-            status |= ControlStatus.LEGS_RATE_LIMITED
+            status |= _LEGS_RATE_LIMITED
         delta = _clip(legs_ref.value + 0.5 * model.spacing_m * roll_deficit, -stroke, stroke)
 
         new_state = ControllerState(True, inp.t_s, legs_ref, trunk_ref,
@@ -420,7 +439,7 @@ class StabilityController:
             torso_saturation=saturation,
             fuzzy_trunk=w_trunk,
             fuzzy_legs=u_legs,
-            status=status,
+            status=ControlStatus(status),
         )
         return new_state, out
 

@@ -113,12 +113,23 @@ class FuzzyRegulator:
         self._lo = [v.lo for v in self._inputs]
         self._hi = [v.hi for v in self._inputs]
         self._in_vars = [(vi, v.lo, v.hi, [t.points for t in v.terms]) for vi, v in enumerate(self._inputs)]
+        # the rules that set each output's terms (a rule concluding on both outputs is in both lists, each
+        # keeping only its own output's consequents): ``evaluate_split`` evaluates each list at its inputs
+        self._rules_by_output = [
+            [(ante, tuple(j for j in cons if o * t_max <= j < (o + 1) * t_max)) for ante, cons in self._rules
+             if any(o * t_max <= j < (o + 1) * t_max for j in cons)]
+            for o in range(n_out)]
+        # centroids by activation vector: within a tick's regime the memberships sit on their plateaus
+        # (mostly 0 or 1) and the same vector comes back tick after tick (469 distinct in a 30 s run)
+        self._centroids: dict[tuple[float, ...], FuzzyOutput] = {}
 
     # ---- scalar path (one control tick) ---------------------------------------------------------
     def activations(self, index: float, index_rate_1ps: float, movement_mps3: float,
                     torso_saturation: float) -> list[float]:
         """Activation of every output term (flat, in config order): max over rules of min over clauses."""
-        xs = (index, index_rate_1ps, movement_mps3, torso_saturation)
+        return self._activations((index, index_rate_1ps, movement_mps3, torso_saturation), self._rules)
+
+    def _memberships(self, xs: tuple[float, float, float, float]) -> list[float]:
         mu: list[float] = []
         for vi, lo, hi, terms in self._in_vars:
             x = xs[vi]
@@ -132,8 +143,15 @@ class FuzzyRegulator:
                     mu.append(1.0)
                 else:
                     mu.append((d - x) / (d - c))
-        acts = [0.0] * self._n_out_terms
-        for ante, cons in self._rules:
+        return mu
+
+    def _activations(self, xs: tuple[float, float, float, float],
+                     rules: list[tuple[tuple[int, ...], tuple[int, ...]]],
+                     acts: list[float] | None = None) -> list[float]:
+        mu = self._memberships(xs)
+        if acts is None:
+            acts = [0.0] * self._n_out_terms
+        for ante, cons in rules:
             level = 1.0
             for i in ante:
                 m = mu[i]
@@ -157,14 +175,24 @@ class FuzzyRegulator:
         Equal to ``evaluate(*trunk_inputs).trunk`` and ``evaluate(*legs_inputs).legs``: each output's
         aggregate only depends on its own terms' activations.
         """
-        acts = self.activations(*trunk_inputs)
-        if legs_inputs != trunk_inputs:
-            legs = self.activations(*legs_inputs)
-            split = self._mf.shape[1]
-            acts[split:] = legs[split:]
-        return self._defuzzify(acts)
+        if legs_inputs == trunk_inputs:
+            return self._defuzzify(self._activations(trunk_inputs, self._rules))
+        trunk_rules, legs_rules = self._rules_by_output
+        acts = self._activations(trunk_inputs, trunk_rules)
+        return self._defuzzify(self._activations(legs_inputs, legs_rules, acts))
 
     def _defuzzify(self, activations: list[float]) -> FuzzyOutput:
+        key = tuple(activations)
+        cached = self._centroids.get(key)
+        if cached is not None:
+            return cached
+        if len(self._centroids) >= 4096:
+            self._centroids.clear()
+        out = self._centroid(activations)
+        self._centroids[key] = out
+        return out
+
+    def _centroid(self, activations: list[float]) -> FuzzyOutput:
         acts = np.array(activations)
         np.minimum(acts.reshape(self._shape), self._mf, out=self._buf)
         agg = self._buf.max(axis=1)                                   # (outputs, grid)

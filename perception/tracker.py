@@ -8,6 +8,7 @@ Stone Soup style roles, each a small class with one verb:
 - ``MahalanobisHungarianAssociator.associate``: chi-square gated Mahalanobis costs, colour-mismatch penalty,
   ``scipy.optimize.linear_sum_assignment``; gated-out cells get a large finite cost, never inf or NaN.
 - ``GateInitiator.initiate``: a tentative track from an unassociated detection that knows its side.
+- ``GateConfirmer.confirms``: M of N hits, and the gate localised (one pole known to ``CONFIRM_MAX_SIGMA_M``).
 - ``GateDeleter.delete``: tentative tracks that can no longer make M of N, confirmed tracks missed too often
   while in view, tracks left behind.
 - obstacles: ``perception.obstacles.ObstacleTracker`` (a Kalman filter per rock or tree, the same gating).
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
@@ -52,9 +53,11 @@ from perception.obstacles import ObstacleTracker
 FloatArray = npt.NDArray[np.float64]
 
 GATED_OUT_COST = 1.0e6  # finite: linear_sum_assignment must never see inf or NaN
-EXP_REPEAT = True
-EXP_MODE = 'pole'
-EXP_CONF_SIGMA = 0.75
+# A confirmed track says "a gate stands here" to the ~2 m the planner and the metrics associate with: 3.3 sigma
+# of this (the largest axis of a pole's position covariance). M of N hits alone do not say it far away: there
+# the range comes from a panel a few pixels tall (quantized to whole rows in hard-edged renders), sigma 1.5-2.5 m
+# per detection at 22-28 m, about 0.9 m after three of them, and consecutive errors share their sign.
+CONFIRM_MAX_SIGMA_M = 0.6
 
 _H_BOTH = np.eye(3)
 _H_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])  # left pole = (x, y + w/2)
@@ -72,6 +75,11 @@ class Measurement:
     color: GateColor
     can_initiate: bool
     penalty: float = 0.0  # added to the association cost
+
+
+def _unit(dx: float, dy: float) -> tuple[float, float]:
+    n = math.hypot(dx, dy)
+    return (dx / n, dy / n) if n > 1e-9 else (1.0, 0.0)
 
 
 class GateMeasurementModel:
@@ -109,11 +117,21 @@ class GateMeasurementModel:
             lx, ly, cl = self._pole_w(det.poles[0].ground_s_m, det.poles[0].cov_s_m2, pose)
             rx, ry, cr = self._pole_w(det.poles[1].ground_s_m, det.poles[1].cov_s_m2, pose)
             z = np.array([0.5 * (lx + rx), 0.5 * (ly + ry), ly - ry])
-            # z = A [pl; pr] with independent poles: R = A blockdiag(Cl, Cr) A^T
+            # z = A [pl; pr]: R = A [[Cl, K], [K^T, Cr]] A^T. The two panels stand at about the same range and
+            # height, so their ranges share most of their error (the same rows quantize both apparent heights,
+            # the same snow lies under both feet): the common part K = c^2 ul ur^T, with ul, ur the lines of
+            # sight and c^2 the smaller of the two variances along them. It does not average out in the centre
+            # (which is then about as uncertain along the line of sight as one pole) and cancels in the width.
+            ulx, uly = _unit(lx - pose.x_m, ly - pose.y_m)
+            urx, ury = _unit(rx - pose.x_m, ry - pose.y_m)
+            c2 = min(ulx * ulx * cl[0] + 2.0 * ulx * uly * cl[1] + uly * uly * cl[2],
+                     urx * urx * cr[0] + 2.0 * urx * ury * cr[1] + ury * ury * cr[2])
             sxx, sxy, syy = cl[0] + cr[0], cl[1] + cr[1], cl[2] + cr[2]
-            R = np.array([[0.25 * sxx + odo, 0.25 * sxy, 0.5 * (cl[1] - cr[1])],
-                          [0.25 * sxy, 0.25 * syy + odo, 0.5 * (cl[2] - cr[2])],
-                          [0.5 * (cl[1] - cr[1]), 0.5 * (cl[2] - cr[2]), syy]])
+            R = np.array([[0.25 * sxx + 0.5 * c2 * ulx * urx + odo, 0.25 * (sxy + c2 * (ulx * ury + uly * urx)),
+                           0.5 * (cl[1] - cr[1] + c2 * (uly * urx - ulx * ury))],
+                          [0.0, 0.25 * syy + 0.5 * c2 * uly * ury + odo, 0.5 * (cl[2] - cr[2])],
+                          [0.0, 0.0, syy - 2.0 * c2 * uly * ury]])
+            R[1, 0], R[2, 0], R[2, 1] = R[0, 1], R[0, 2], R[1, 2]
             return [Measurement(z, _H_BOTH, R, det.color, True)]
         pole = det.poles[0]
         wx, wy, c = self._pole_w(pole.ground_s_m, pole.cov_s_m2, pose)
@@ -127,40 +145,6 @@ class GateMeasurementModel:
         R[1, 1] += (0.5 * half) ** 2
         return [Measurement(np.array([wx, wy + half]), _H_LEFT, R, det.color, False),
                 Measurement(np.array([wx, wy - half]), _H_RIGHT, R, det.color, False)]
-
-
-def _repeat_inflated(m: "Measurement", pose: Pose2D, range_m: float, earlier: list[float]) -> FloatArray:
-    dx, dy = float(m.z[0]) - pose.x_m, float(m.z[1]) - pose.y_m
-    n = math.hypot(dx, dy)
-    if n < 1e-9 or not EXP_REPEAT:
-        return m.R
-    ux, uy = dx / n, dy / n
-    R = m.R
-    s2 = ux * ux * R[0, 0] + 2 * ux * uy * R[0, 1] + uy * uy * R[1, 1]
-    s = math.sqrt(s2)
-    k = sum(1 for r in earlier if abs(r - range_m) < s)
-    if k == 0:
-        return R
-    out = R.copy()
-    out[0, 0] += k * s2 * ux * ux
-    out[0, 1] += k * s2 * ux * uy
-    out[1, 0] += k * s2 * ux * uy
-    out[1, 1] += k * s2 * uy * uy
-    return out
-
-
-def _localised(tr: "_Track") -> bool:
-    if EXP_CONF_SIGMA is None:
-        return True
-    P = tr.kf.P
-    a, p01, p02, p11, p12, p22 = (float(v) for v in (P[0, 0], P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 2]))
-    best = math.inf
-    for sgn in ((0.0,) if EXP_MODE == "centre" else (0.5, -0.5)):
-        b = p01 + sgn * p02
-        c = p11 + 2 * sgn * p12 + sgn * sgn * p22
-        lam = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
-        best = min(best, lam)
-    return best <= EXP_CONF_SIGMA ** 2
 
 
 @dataclass(eq=False)
@@ -177,7 +161,6 @@ class _Track:
     t_s: float = 0.0
 
     color: GateColor = GateColor.RED
-    hit_ranges: list[float] = field(default_factory=list)
 
     def vote(self, color: GateColor) -> None:
         """Count one more sighting in ``color``; the track's colour is the most voted (ties: seen first)."""
@@ -352,10 +335,34 @@ class GateInitiator:
             C[2, 2] = self.cfg.width_sigma_m**2
             kf.P = B @ C @ B.T
         window: deque[bool] = deque([True], maxlen=self.cfg.confirm_window)
-        tr = _Track(track_id, kf, t_s, t_s, {m.color: 1}, window, t_s=t_s, color=m.color)
-        if self.cfg.confirm_hits <= 1:
-            tr.status = TrackStatus.CONFIRMED
-        return tr
+        return _Track(track_id, kf, t_s, t_s, {m.color: 1}, window, t_s=t_s, color=m.color)
+
+
+class GateConfirmer:
+    """Decides when a tentative track becomes confirmed: M of its last N frames in view were hits, and the gate
+    is localised (the better known of its two poles has a position sigma, along its covariance's largest axis,
+    of at most ``max_sigma_m``). A gate first seen far away stays tentative, associating and being updated,
+    until nearer detections (or enough far ones) pin it down."""
+
+    def __init__(self, cfg: TrackerConfig, max_sigma_m: float = CONFIRM_MAX_SIGMA_M) -> None:
+        self.cfg = cfg
+        self.max_sigma_m = max_sigma_m
+
+    @staticmethod
+    def pole_sigma_m(P: FloatArray) -> float:
+        """The smaller, over the two poles (x, y +- w/2) of a state with covariance ``P``, of the largest
+        standard deviation of the pole's position."""
+        p = P.tolist()
+        a = p[0][0]
+        best = math.inf
+        for s in (0.5, -0.5):
+            b = p[0][1] + s * p[0][2]
+            c = p[1][1] + 2.0 * s * p[1][2] + s * s * p[2][2]
+            best = min(best, 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b))
+        return math.sqrt(max(best, 0.0))
+
+    def confirms(self, track: _Track) -> bool:
+        return sum(track.window) >= self.cfg.confirm_hits and self.pole_sigma_m(track.kf.P) <= self.max_sigma_m
 
 
 class GateDeleter:
@@ -385,6 +392,7 @@ class GateTracker:
         self.visibility = VisibilityModel(camera, gate, cfg)
         self.associator = MahalanobisHungarianAssociator(cfg)
         self.initiator = GateInitiator(gate, cfg)
+        self.confirmer = GateConfirmer(cfg)
         self.deleter = GateDeleter(cfg)
         self.obstacles = ObstacleTracker(camera, cfg)
         self._tracks: list[_Track] = []
@@ -423,10 +431,7 @@ class GateTracker:
                 continue
             m = meas[j][assoc.hypothesis_of[j]]
             tr = tracks[ti]
-            rng_j = detections.gates[j].range_m
-            tr.kf.update(m.z, R=_repeat_inflated(m, pose, rng_j, tr.hit_ranges), H=m.H)
-            tr.hit_ranges.append(rng_j)
-            del tr.hit_ranges[:-32]
+            tr.kf.update(m.z, R=m.R, H=m.H)
             tr.vote(m.color)
             tr.hits += 1
             tr.misses = 0
@@ -435,7 +440,7 @@ class GateTracker:
         for ti, tr in enumerate(tracks):
             if tr.status is TrackStatus.TENTATIVE and (hit[ti] or expected[ti]):
                 tr.window.append(bool(hit[ti]))
-                if sum(tr.window) >= cfg.confirm_hits and _localised(tr):
+                if self.confirmer.confirms(tr):
                     tr.status = TrackStatus.CONFIRMED
             elif not hit[ti] and expected[ti]:
                 tr.misses += 1
@@ -460,9 +465,10 @@ class GateTracker:
             if not m.can_initiate or detections.gates[j].range_m > cfg.max_init_range_m:
                 continue
             new = self.initiator.initiate(m, self._next_id, t)
-            new.hit_ranges.append(detections.gates[j].range_m)
             if any(math.hypot(new.kf.x[0] - k.kf.x[0], new.kf.x[1] - k.kf.x[1]) < cfg.min_separation_m for k in kept):
                 continue
+            if self.confirmer.confirms(new):  # M = 1
+                new.status = TrackStatus.CONFIRMED
             kept.append(new)
             self._next_id += 1
         self._tracks = kept

@@ -103,6 +103,7 @@ class RobotDynamics:
         self.total_mass_kg = float(sum(self.masses))
         self._targets = JointCommand(0.0, 0.0, 0.0)
         self._com_positions: list[tuple[float, float, float]] = []
+        self._base_matrix: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
         self.apply_targets(self._targets)
         self.state = self._read_state()
 
@@ -157,14 +158,18 @@ class RobotDynamics:
         body = self.body
         forces: list[tuple[int, list[float], tuple[float, float, float]]] = []
         if link_accel_y is not None:
-            for link, (mass, acc, pos) in enumerate(zip(self.masses, link_accel_y, self.link_positions_s())):
+            for link, (mass, acc, pos) in enumerate(zip(self.masses, link_accel_y, self._com_positions)):
                 if acc != 0.0:
                     forces.append((link - 1, [0.0, mass * acc, 0.0], pos))
-        for gravity in gravities_s:
-            pb.setGravity(*gravity, physicsClientId=cid)
+        set_gravity = pb.setGravity
+        apply_force = pb.applyExternalForce
+        step_simulation = pb.stepSimulation
+        world = pb.WORLD_FRAME
+        for gx, gy, gz in gravities_s:
+            set_gravity(gx, gy, gz, cid)
             for link, force, pos in forces:
-                pb.applyExternalForce(body, link, force, pos, pb.WORLD_FRAME, physicsClientId=cid)
-            pb.stepSimulation(physicsClientId=cid)
+                apply_force(body, link, force, pos, world, cid)
+            step_simulation(cid)
         self.state = self._read_state()
         return self.state
 
@@ -192,18 +197,18 @@ class RobotDynamics:
     def _read_state(self) -> RobotState:
         cid = self.cid
         body = self.body
-        pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
-        lin, ang = pb.getBaseVelocity(body, physicsClientId=cid)
-        js = pb.getJointStates(body, ACTUATED, physicsClientId=cid)
+        pos, quat = pb.getBasePositionAndOrientation(body, cid)
+        lin, ang = pb.getBaseVelocity(body, cid)
+        js = pb.getJointStates(body, ACTUATED, cid)
         links = pb.getLinkStates(body, ALL_LINKS, physicsClientId=cid)
-        self._com_positions = [(pos[0], pos[1], pos[2])] + [(st[0][0], st[0][1], st[0][2]) for st in links]
-        ski_states = (links[JOINT_SKI_LEFT], links[JOINT_SKI_RIGHT])
+        self._com_positions = [pos] + [st[0] for st in links]
         rot = pb.getMatrixFromQuaternion(quat)
+        self._base_matrix = rot
         edging = -math.atan2(rot[7], rot[4])  # base y axis (column 1): (rot[1], rot[4], rot[7])
         fl = fr = 0.0
         yl = yr = 0.0
         other = False
-        for c in pb.getContactPoints(bodyA=body, bodyB=self.plane, physicsClientId=cid):
+        for c in pb.getContactPoints(body, self.plane, physicsClientId=cid):
             link = c[3]
             f = c[9]
             if link == JOINT_SKI_LEFT:
@@ -214,19 +219,23 @@ class RobotDynamics:
                 yr += f * c[6][1]
             elif f > 0.0:
                 other = True
-        sole_l = ski_states[0][4]
-        sole_r = ski_states[1][4]
+        sole_l = links[JOINT_SKI_LEFT][4]
+        sole_r = links[JOINT_SKI_RIGHT][4]
         mid = (0.5 * (sole_l[0] + sole_r[0]), 0.5 * (sole_l[1] + sole_r[1]))
         total = fl + fr
         zmp_y = ((yl + yr) / total - mid[1]) if total > 1e-9 else 0.0
         y_left = yl / fl if fl > 1e-9 else sole_l[1]
         y_right = yr / fr if fr > 1e-9 else sole_r[1]
+        jl, jr, jt = js
         return RobotState(
-            base_position_s=(pos[0], pos[1], pos[2]), base_quaternion_s=(quat[0], quat[1], quat[2], quat[3]),
-            base_linear_velocity_s=(lin[0], lin[1], lin[2]), base_angular_velocity_s=(ang[0], ang[1], ang[2]),
-            joint_positions=(js[0][0], js[1][0], js[2][0]), joint_velocities=(js[0][1], js[1][1], js[2][1]),
+            base_position_s=pos, base_quaternion_s=quat, base_linear_velocity_s=lin, base_angular_velocity_s=ang,
+            joint_positions=(jl[0], jr[0], jt[0]), joint_velocities=(jl[1], jr[1], jt[1]),
             edging_rad=edging, f_left_n=fl, f_right_n=fr, y_left_m=y_left - mid[1], y_right_m=y_right - mid[1],
             mid_ski_s=mid, zmp_y_m=zmp_y, other_contact=other)
+
+    def base_rotation_s(self) -> NDArray[np.float64]:
+        """Rotation matrix of the base in S, as of the last step (``quat_to_matrix`` of its quaternion)."""
+        return np.array(self._base_matrix, dtype=float).reshape(3, 3)
 
     def recenter(self) -> None:
         """Shift the robot so that the mid-ski point is at the origin of S (velocities kept)."""

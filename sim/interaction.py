@@ -23,7 +23,8 @@ lateral positions y_l, y_r in the skier frame S:
 
 Pure functions on immutable records: ``turn_curvature`` turns edging and loads into the carved
 curvature (once per control period: the loads are measured at that rate), ``advance`` takes the
-state and the turn and returns the next state and the step's outputs.
+state and the turn and returns the next state and the step's outputs; ``advance_steps`` runs the
+physics steps of one control period (same turn, same local frame) in one call.
 """
 
 from __future__ import annotations
@@ -122,47 +123,70 @@ def turn_curvature(params: InteractionParams, contact: SkiContact) -> Turn:
 def advance(state: SkierState, turn: Turn, frame: LocalFrame, params: InteractionParams,
             dt_s: float) -> tuple[SkierState, InteractionOutput]:
     """One step of the interaction model (semi-implicit Euler); ``turn`` from ``turn_curvature``."""
+    new_state, out, _ = advance_steps(state, turn, frame, params, dt_s, 1)
+    return new_state, out
+
+
+def advance_steps(state: SkierState, turn: Turn, frame: LocalFrame, params: InteractionParams, dt_s: float,
+                  steps: int) -> tuple[SkierState, InteractionOutput, list[tuple[float, float, float]]]:
+    """``steps`` calls of ``advance`` on the same turn and local frame (one control period of physics steps):
+    the last state and output, and every step's effective gravity (in S)."""
     m = params.mass_kg
-    v = state.speed_mps
     t, lat, n = frame.tangent, frame.lateral, frame.normal
-    g_t = -G * float(t[2])
-    g_y = -G * float(lat[2])
-    g_n = -G * float(n[2])
+    g_t = -G * t[2]
+    g_y = -G * lat[2]
+    g_n = -G * n[2]
+    k_n = frame.normal_curvature_1pm
+    edge_grip = params.snow.edge_grip
+    mu_k = params.snow.friction_coefficient
+    drag_coef = 0.5 * params.air.density_kgpm3 * params.air.drag_area_m2
     k_carve = turn.kappa_1pm
-    a_normal = v * v * frame.normal_curvature_1pm
-    normal_load = max(-g_n + a_normal, 0.0)  # per unit mass, pressing into the snow
-    kappa = k_carve
+    tz = t[2]
+    heading_div = max(1.0 - tz * tz, 1e-9)
+    nz = n[2]
+    cos_pitch = math.cos(frame.pitch_rad)
+    x, y, psi, v, dist = state.x_m, state.y_m, state.heading_rad, state.speed_mps, state.distance_m
+    gravities: list[tuple[float, float, float]] = []
+    # the loop body is one step of the model; the values of the last step make the output
+    a_normal = normal_load = kappa = accel = resultant = heading_rate = v_prev = 0.0
     skidding = False
-    grip = params.snow.edge_grip * normal_load
-    if v > 1e-6:
-        lateral_needed = v * v * kappa - g_y
-        if abs(lateral_needed) > grip:
-            skidding = True
-            kappa = (g_y + math.copysign(grip, lateral_needed)) / (v * v)
-    lateral_force = v * v * kappa - g_y
-    resultant = m * math.hypot(normal_load, lateral_force)
-    drag = 0.5 * params.air.density_kgpm3 * params.air.drag_area_m2 * v * v / m
-    friction = params.snow.friction_coefficient * resultant / m
-    accel = g_t - drag
-    if v > 1e-6:
-        accel -= friction
-    else:
-        # at rest, friction holds the skier unless gravity along the heading exceeds it
-        accel = max(accel - friction, 0.0)
-    v_new = max(v + accel * dt_s, 0.0)
-    tz = float(t[2])
-    heading_rate = v_new * kappa * float(n[2]) / max(1.0 - tz * tz, 1e-9)
-    psi_new = state.heading_rad + heading_rate * dt_s
-    c, s = math.cos(psi_new), math.sin(psi_new)
-    # horizontal displacement along the new heading; v is along the snow, so scale by cos(pitch)
-    horiz = v_new * dt_s * math.cos(frame.pitch_rad)
-    new_state = SkierState(x_m=state.x_m + horiz * c, y_m=state.y_m + horiz * s, heading_rad=psi_new,
-                           speed_mps=v_new, distance_m=state.distance_m + v_new * dt_s)
-    g_eff = (g_t - accel, g_y - v * v * kappa, g_n - a_normal)
+    for _ in range(steps):
+        a_normal = v * v * k_n
+        normal_load = max(-g_n + a_normal, 0.0)  # per unit mass, pressing into the snow
+        kappa = k_carve
+        skidding = False
+        grip = edge_grip * normal_load
+        if v > 1e-6:
+            lateral_needed = v * v * kappa - g_y
+            if abs(lateral_needed) > grip:
+                skidding = True
+                kappa = (g_y + math.copysign(grip, lateral_needed)) / (v * v)
+        lateral_force = v * v * kappa - g_y
+        resultant = m * math.hypot(normal_load, lateral_force)
+        drag = drag_coef * v * v / m
+        friction = mu_k * resultant / m
+        accel = g_t - drag
+        if v > 1e-6:
+            accel -= friction
+        else:
+            # at rest, friction holds the skier unless gravity along the heading exceeds it
+            accel = max(accel - friction, 0.0)
+        v_new = max(v + accel * dt_s, 0.0)
+        heading_rate = v_new * kappa * nz / heading_div
+        psi = psi + heading_rate * dt_s
+        # horizontal displacement along the new heading; v is along the snow, so scale by cos(pitch)
+        horiz = v_new * dt_s * cos_pitch
+        x = x + horiz * math.cos(psi)
+        y = y + horiz * math.sin(psi)
+        dist = dist + v_new * dt_s
+        gravities.append((g_t - accel, g_y - v * v * kappa, g_n - a_normal))
+        v_prev = v
+        v = v_new
+    new_state = SkierState(x_m=x, y_m=y, heading_rad=psi, speed_mps=v, distance_m=dist)
     out = InteractionOutput(
         kappa_1pm=kappa, kappa_carve_1pm=k_carve, weighted_y_m=turn.weighted_y_m,
         depth_left_m=turn.depth_left_m, depth_right_m=turn.depth_right_m,
-        skidding=skidding, accel_tangential_mps2=accel, lateral_accel_mps2=v * v * kappa,
+        skidding=skidding, accel_tangential_mps2=accel, lateral_accel_mps2=v_prev * v_prev * kappa,
         normal_specific_load_mps2=normal_load, resultant_load_n=resultant, gravity_s=(g_t, g_y, g_n),
-        effective_gravity_s=g_eff, heading_rate_radps=heading_rate)
-    return new_state, out
+        effective_gravity_s=gravities[-1], heading_rate_radps=heading_rate)
+    return new_state, out, gravities

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from autoski.config import Config
 from sim.course import Course
 from sim.dynamics import RobotDynamics, RobotState, quat_to_matrix
-from sim.interaction import InteractionParams, SkiContact, SkierState, advance, turn_curvature
+from sim.interaction import InteractionParams, SkiContact, SkierState, advance_steps, turn_curvature
 from sim.messages import (
     CameraFrame,
     EpisodeStatus,
@@ -78,11 +78,19 @@ class _Episode:
     last_lateral_accel: float = 0.0
     last_heading_rate: float = 0.0
     last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -G)
+    # per-episode constants of the event checks and the sensors
+    dt_s: float = 0.01
+    camera_every: int = 10
+    footprint_half_length_m: float = 0.5
+    footprint_half_width_m: float = 0.2
+    unloaded_n: float = 0.0
+    slope_limit_m: float = math.inf
 
 
 def skier_rotation(frame: LocalFrame) -> NDArray[np.float64]:
     """Rotation of S in W: columns heading tangent, lateral (left), snow normal."""
-    return np.stack([frame.tangent, frame.lateral, frame.normal], axis=1)
+    (t0, t1, t2), (l0, l1, l2), (n0, n1, n2) = frame.tangent, frame.lateral, frame.normal
+    return np.array([[t0, l0, n0], [t1, l1, n1], [t2, l2, n2]])
 
 
 def footprint_clearance(x: float, y: float, heading: float, half_length: float, half_width: float,
@@ -120,11 +128,16 @@ class Simulator:
         params = InteractionParams(mass_kg=dynamics.total_mass_kg, ski=config.ski, snow=config.snow, air=config.air)
         ep = _Episode(course=course, config=config, rng=rng, terrain=terrain, dynamics=dynamics, scene=scene,
                       skier=skier, frame=frame, params=params,
-                      in_collision=tuple(False for _ in course.obstacles))
+                      in_collision=tuple(False for _ in course.obstacles),
+                      dt_s=1.0 / config.sim.control_hz, camera_every=config.sim.control_hz // config.camera.hz,
+                      footprint_half_length_m=config.ski.length_m / 2.0,
+                      footprint_half_width_m=(config.robot.leg_spacing_m + config.ski.waist_width_m) / 2.0,
+                      unloaded_n=UNLOADED_FRACTION * dynamics.total_mass_kg * G,
+                      slope_limit_m=course.slope.width_m / 2.0 - 0.5)
         self._ep = ep
         # settle on the snow under the start's static gravity before the clock starts
         dynamics.set_pose(JointCommand(0.0, 0.0, 0.0))
-        g_static = (-G * float(frame.tangent[2]), -G * float(frame.lateral[2]), -G * float(frame.normal[2]))
+        g_static = (-G * frame.tangent[2], -G * frame.lateral[2], -G * frame.normal[2])
         # the start is at speed: hold the skis with the snow's friction while settling
         for _ in range(int(SETTLE_S * config.sim.physics_hz)):
             dynamics.step([(0.0, g_static[1], g_static[2])])
@@ -168,30 +181,24 @@ class Simulator:
         ep = self._episode
         if ep.status is not EpisodeStatus.RUNNING:
             raise RuntimeError(f"episode is over ({ep.status.value}); call reset()")
-        cfg = ep.config
         dyn = ep.dynamics
         dyn.apply_targets(command)
         state = dyn.state
         contact = SkiContact(edging_rad=state.edging_rad, f_left_n=state.f_left_n, f_right_n=state.f_right_n,
                              y_left_m=state.y_left_m, y_right_m=state.y_right_m)
         turn = turn_curvature(ep.params, contact)
-        dt = dyn.dt_s
-        gravities: list[tuple[float, float, float]] = []
-        skier = ep.skier
-        out = None
-        for _ in range(cfg.sim.substeps):
-            skier, out = advance(skier, turn, ep.frame, ep.params, dt)
-            gravities.append(out.effective_gravity_s)
-        assert out is not None
+        prev_x, prev_y = ep.skier.x_m, ep.skier.y_m
+        skier, out, gravities = advance_steps(ep.skier, turn, ep.frame, ep.params, dyn.dt_s, ep.config.sim.substeps)
         # per-body radial acceleration beyond the frame's own (eq. 4), as a fictitious force along -y;
         # applied to the base and the trunk: the legs and skis sit symmetrically about the mid-ski
         # point, so their first-order contributions cancel
         v2k = out.lateral_accel_mps2
         link_acc = None
         if v2k != 0.0:
-            link_acc = [-(out.body_radial_accel_mps2(skier.speed_mps, p[1]) - v2k) if i < 2 else 0.0
-                        for i, p in enumerate(dyn.link_positions_s())]
-        prev_x, prev_y = ep.skier.x_m, ep.skier.y_m
+            coms = dyn.link_positions_s()
+            v = skier.speed_mps
+            link_acc = [-(out.body_radial_accel_mps2(v, coms[0][1]) - v2k),
+                        -(out.body_radial_accel_mps2(v, coms[1][1]) - v2k)] + [0.0] * (len(coms) - 2)
         dyn.step(gravities, link_acc)
         dyn.recenter()
         state = dyn.state
@@ -200,11 +207,11 @@ class Simulator:
         ep.frame = ep.terrain.local_frame(skier.x_m, skier.y_m, skier.heading_rad)
         ep.last_kappa = out.kappa_1pm
         ep.last_skidding = out.skidding
-        ep.last_lateral_accel = out.lateral_accel_mps2
+        ep.last_lateral_accel = v2k
         ep.last_heading_rate = out.heading_rate_radps
         ep.last_effective_gravity = out.effective_gravity_s
         self._update_events(prev_x, prev_y, state)
-        due = ep.tick % (cfg.sim.control_hz // cfg.camera.hz) == 0
+        due = ep.tick % ep.camera_every == 0
         return self._result(state, render_frame=due and ep.scene is not None)
 
     # ---- events -------------------------------------------------------------------------
@@ -222,26 +229,29 @@ class Simulator:
             else:
                 ep.gates_missed = (*ep.gates_missed, ep.next_gate)
             ep.next_gate += 1
-        half_len = cfg.ski.length_m / 2.0
-        half_w = (cfg.robot.leg_spacing_m + cfg.ski.waist_width_m) / 2.0
-        flags = []
-        for i, o in enumerate(ep.course.obstacles):
-            c = footprint_clearance(sk.x_m, sk.y_m, sk.heading_rad, half_len, half_w, o.x_m, o.y_m, o.radius_m)
-            ep.min_clearance_m = min(ep.min_clearance_m, c)
-            hit = c < 0.0
-            if hit and not ep.in_collision[i]:
-                ep.collisions += 1
-            flags.append(hit)
-        ep.in_collision = tuple(flags)
-        dt = 1.0 / cfg.sim.control_hz
-        weight = ep.dynamics.total_mass_kg * G
-        if min(state.f_left_n, state.f_right_n) < UNLOADED_FRACTION * weight:
+        if ep.course.obstacles:
+            half_len = ep.footprint_half_length_m
+            half_w = ep.footprint_half_width_m
+            flags = []
+            for i, o in enumerate(ep.course.obstacles):
+                c = footprint_clearance(sk.x_m, sk.y_m, sk.heading_rad, half_len, half_w, o.x_m, o.y_m, o.radius_m)
+                ep.min_clearance_m = min(ep.min_clearance_m, c)
+                hit = c < 0.0
+                if hit and not ep.in_collision[i]:
+                    ep.collisions += 1
+                flags.append(hit)
+            ep.in_collision = tuple(flags)
+        dt = ep.dt_s
+        if min(state.f_left_n, state.f_right_n) < ep.unloaded_n:
             ep.unloaded_s += dt
         else:
             ep.unloaded_s = 0.0
         ep.stopped_s = ep.stopped_s + dt if sk.speed_mps < STOPPED_SPEED_MPS else 0.0
-        values = (*state.base_position_s, sk.x_m, sk.y_m, sk.speed_mps, sk.heading_rad, state.f_left_n)
-        if not all(math.isfinite(v) for v in values) or abs(state.base_position_s[2]) > 100.0:
+        bx, by, bz = state.base_position_s
+        isfinite = math.isfinite
+        if not (isfinite(bx) and isfinite(by) and isfinite(bz) and isfinite(sk.x_m) and isfinite(sk.y_m)
+                and isfinite(sk.speed_mps) and isfinite(sk.heading_rad) and isfinite(state.f_left_n)) \
+                or abs(bz) > 100.0:
             ep.status = EpisodeStatus.ERROR
             ep.end_reason = "numerical blow-up"
         elif state.other_contact:
@@ -250,7 +260,7 @@ class Simulator:
             ep.status, ep.end_reason = EpisodeStatus.FELL, "base roll beyond 70 deg"
         elif ep.unloaded_s > UNLOADED_TIME_S:
             ep.status, ep.end_reason = EpisodeStatus.FELL, "a ski unloaded for more than 0.3 s"
-        elif abs(sk.y_m) > ep.course.slope.width_m / 2.0 - 0.5:
+        elif abs(sk.y_m) > ep.slope_limit_m:
             ep.status, ep.end_reason = EpisodeStatus.FELL, "left the slope"
         elif sk.x_m >= ep.course.finish_x_m:
             ep.status = EpisodeStatus.FINISHED
@@ -301,60 +311,61 @@ class Simulator:
 
     def _result(self, state: RobotState, render_frame: bool) -> StepResult:
         ep = self._episode
-        cfg = ep.config
-        sens = cfg.sim.sensors
-        rng = ep.rng
-        t = ep.tick / cfg.sim.control_hz
+        sens = ep.config.sim.sensors
+        dt = ep.dt_s
+        t = ep.tick / ep.config.sim.control_hz
         sk = ep.skier
-        dt = 1.0 / cfg.sim.control_hz
+        fr = ep.frame
         # one draw per tick for every sensor (fixed order: the seed reproduces the episode)
-        z = rng.standard_normal(17)
+        z = ep.rng.standard_normal(17).tolist()
         # odometry: random-walk drift (position per metre travelled, heading per second) plus white noise
         walk = sens.odometry_drift_fraction * math.sqrt(max(sk.speed_mps * dt, 0.0))
         dx, dy, dpsi = ep.odo_drift
-        dx += walk * float(z[0])
-        dy += walk * float(z[1])
-        dpsi += math.radians(sens.heading_drift_deg_per_s) * math.sqrt(dt) * float(z[2])
+        dx += walk * z[0]
+        dy += walk * z[1]
+        dpsi += math.radians(sens.heading_drift_deg_per_s) * math.sqrt(dt) * z[2]
         ep.odo_drift = (dx, dy, dpsi)
         odo = OdometryPose(
-            x_m=sk.x_m + dx + sens.odometry_position_noise_m * float(z[3]),
-            y_m=sk.y_m + dy + sens.odometry_position_noise_m * float(z[4]),
-            heading_rad=sk.heading_rad + dpsi + math.radians(sens.odometry_heading_noise_deg) * float(z[5]))
-        rot_ws = skier_rotation(ep.frame)
-        rot_sb = quat_to_matrix(state.base_quaternion_s)
-        rot_wb = rot_ws @ rot_sb
+            x_m=sk.x_m + dx + sens.odometry_position_noise_m * z[3],
+            y_m=sk.y_m + dy + sens.odometry_position_noise_m * z[4],
+            heading_rad=sk.heading_rad + dpsi + math.radians(sens.odometry_heading_noise_deg) * z[5])
+        rot_sb = ep.dynamics.base_rotation_s()
+        rot_wb = skier_rotation(fr) @ rot_sb
+        rot_bs = rot_sb.T
         # IMU: specific force = relative acceleration - effective gravity, in the base frame
-        vel = np.asarray(state.base_linear_velocity_s)
-        a_rel = (vel - np.asarray(ep.prev_base_velocity)) / dt
+        (vx, vy, vz), (px, py, pz) = state.base_linear_velocity_s, ep.prev_base_velocity
         ep.prev_base_velocity = state.base_linear_velocity_s
-        f_s = a_rel - np.asarray(ep.last_effective_gravity)
-        f_b = rot_sb.T @ f_s + sens.imu_accel_noise_mps2 * z[6:9]
-        omega_s = np.asarray(state.base_angular_velocity_s) + np.array([0.0, 0.0, ep.last_heading_rate])
-        w_b = rot_sb.T @ omega_s + sens.imu_gyro_noise_radps * z[9:12]
-        jnoise = sens.joint_position_noise * z[12:15]
+        gx, gy, gz = ep.last_effective_gravity
+        f_b = (rot_bs @ np.array([(vx - px) / dt - gx, (vy - py) / dt - gy, (vz - pz) / dt - gz])).tolist()
+        an = sens.imu_accel_noise_mps2
+        wx, wy, wz = state.base_angular_velocity_s
+        w_b = (rot_bs @ np.array([wx + 0.0, wy + 0.0, wz + ep.last_heading_rate])).tolist()
+        gn = sens.imu_gyro_noise_radps
+        jn = sens.joint_position_noise
         jp = state.joint_positions
+        jv = state.joint_velocities
         frame = self._render() if render_frame else None
         obs = Observation(
-            t_s=t, leg_left_m=jp[0] + float(jnoise[0]), leg_right_m=jp[1] + float(jnoise[1]),
-            trunk_rad=jp[2] + float(jnoise[2]), leg_left_rate_mps=state.joint_velocities[0],
-            leg_right_rate_mps=state.joint_velocities[1], trunk_rate_radps=state.joint_velocities[2],
+            t_s=t, leg_left_m=jp[0] + jn * z[12], leg_right_m=jp[1] + jn * z[13],
+            trunk_rad=jp[2] + jn * z[14], leg_left_rate_mps=jv[0],
+            leg_right_rate_mps=jv[1], trunk_rate_radps=jv[2],
             imu_quaternion_xyzw=rotation_to_quaternion(rot_wb),
-            imu_accel_mps2=(float(f_b[0]), float(f_b[1]), float(f_b[2])),
-            imu_gyro_radps=(float(w_b[0]), float(w_b[1]), float(w_b[2])),
-            edging_rad=state.edging_rad, phi_rad=ep.frame.phi_rad, pitch_rad=ep.frame.pitch_rad,
-            speed_mps=max(0.0, sk.speed_mps + sens.speed_noise_mps * float(z[15])),
-            yaw_rate_radps=ep.last_heading_rate + sens.imu_gyro_noise_radps * float(z[16]),
+            imu_accel_mps2=(f_b[0] + an * z[6], f_b[1] + an * z[7], f_b[2] + an * z[8]),
+            imu_gyro_radps=(w_b[0] + gn * z[9], w_b[1] + gn * z[10], w_b[2] + gn * z[11]),
+            edging_rad=state.edging_rad, phi_rad=fr.phi_rad, pitch_rad=fr.pitch_rad,
+            speed_mps=max(0.0, sk.speed_mps + sens.speed_noise_mps * z[15]),
+            yaw_rate_radps=ep.last_heading_rate + gn * z[16],
             odometry=odo, frame=frame)
         com = ep.dynamics.com_s()
         mid = state.mid_ski_s
         kappa = ep.last_kappa
         truth = Truth(
-            t_s=t, x_m=sk.x_m, y_m=sk.y_m, z_m=ep.frame.height_m, heading_rad=sk.heading_rad, speed_mps=sk.speed_mps,
+            t_s=t, x_m=sk.x_m, y_m=sk.y_m, z_m=fr.height_m, heading_rad=sk.heading_rad, speed_mps=sk.speed_mps,
             distance_m=sk.distance_m, edging_rad=state.edging_rad, trunk_rad=jp[2], kappa_1pm=kappa,
             radius_m=math.inf if kappa == 0.0 else 1.0 / abs(kappa), skidding=ep.last_skidding,
             f_left_n=state.f_left_n, f_right_n=state.f_right_n, zmp_y_m=state.zmp_y_m,
             contact_y_left_m=state.y_left_m, contact_y_right_m=state.y_right_m, com_y_m=com[1] - mid[1],
-            com_z_m=com[2], phi_rad=ep.frame.phi_rad, pitch_rad=ep.frame.pitch_rad,
+            com_z_m=com[2], phi_rad=fr.phi_rad, pitch_rad=fr.pitch_rad,
             lateral_accel_mps2=ep.last_lateral_accel, gates_passed=ep.gates_passed, gates_missed=ep.gates_missed,
             next_gate=ep.next_gate, obstacle_collisions=ep.collisions, min_obstacle_clearance_m=ep.min_clearance_m,
             fell=ep.status is EpisodeStatus.FELL, end_reason=ep.end_reason)

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -40,9 +41,9 @@ class LocalFrame:
     """The snow under the skier: normal, heading tangent, lateral axis, inclinations, curvature."""
 
     height_m: float
-    normal: FloatArray  # unit snow normal in W
-    tangent: FloatArray  # unit heading direction in the snow plane, in W
-    lateral: FloatArray  # normal x tangent (left), in W
+    normal: Vec3  # unit snow normal in W
+    tangent: Vec3  # unit heading direction in the snow plane, in W
+    lateral: Vec3  # normal x tangent (left), in W
     pitch_rad: float  # downhill inclination along the heading (positive: going down)
     phi_rad: float  # local lateral inclination (positive: the left side is higher)
     normal_curvature_1pm: float  # curvature of the surface along the heading (positive: concave)
@@ -70,6 +71,12 @@ class Terrain:
         self._gxx: FloatArray = gxx
         self._gxy: FloatArray = gxy
         self._gyy: FloatArray = gyy
+        # scalar queries (``local_frame``): grid origin and index limits, and the last cell's corner values
+        self._x0 = float(self.xs[0])
+        self._y0 = float(self.ys[0])
+        self._fx_max = len(self.xs) - 1.000001
+        self._fy_max = len(self.ys) - 1.000001
+        self._cell: tuple[tuple[int, int], list[tuple[float, float, float, float]]] = ((-1, -1), [])
 
     # ---- construction -----------------------------------------------------------------
     def _build(self, X: FloatArray, Y: FloatArray, rng: np.random.Generator) -> FloatArray:
@@ -134,33 +141,32 @@ class Terrain:
 
     def local_frame(self, x: float, y: float, heading_rad: float) -> LocalFrame:
         """The skier frame's axes and the snow's local inclinations at (x, y) for a heading."""
-        fx = min(max((x - self.xs[0]) / self.dx, 0.0), len(self.xs) - 1.000001)
-        fy = min(max((y - self.ys[0]) / self.dy, 0.0), len(self.ys) - 1.000001)
+        fx = min(max((x - self._x0) / self.dx, 0.0), self._fx_max)
+        fy = min(max((y - self._y0) / self.dy, 0.0), self._fy_max)
         i, j = int(fx), int(fy)
         tx, ty = fx - i, fy - j
         w00, w10, w01, w11 = (1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty
-
-        def at(g: FloatArray) -> float:
-            return float(w00 * g[i, j] + w10 * g[i + 1, j] + w01 * g[i, j + 1] + w11 * g[i + 1, j + 1])
-
-        h, gx, gy = at(self.heights), at(self._gx), at(self._gy)
-        hxx, hxy, hyy = at(self._gxx), at(self._gxy), at(self._gyy)
+        # the skier stays in one cell for many ticks: its corner values are read from the grids once
+        if self._cell[0] != (i, j):
+            self._cell = ((i, j), [(float(g[i, j]), float(g[i + 1, j]), float(g[i, j + 1]), float(g[i + 1, j + 1]))
+                                   for g in (self.heights, self._gx, self._gy, self._gxx, self._gxy, self._gyy)])
+        (h, gx, gy, hxx, hxy, hyy) = [w00 * g00 + w10 * g10 + w01 * g01 + w11 * g11
+                                      for g00, g10, g01, g11 in self._cell[1]]
         c, s = math.cos(heading_rad), math.sin(heading_rad)
         nrm = math.sqrt(gx * gx + gy * gy + 1.0)
-        normal = np.array([-gx / nrm, -gy / nrm, 1.0 / nrm])
         m = gx * c + gy * s  # height change per horizontal metre along the heading
         tn = math.sqrt(1.0 + m * m)
-        tangent = np.array([c / tn, s / tn, m / tn])
         n0, n1, n2 = -gx / nrm, -gy / nrm, 1.0 / nrm
         t0, t1, t2 = c / tn, s / tn, m / tn
-        lateral = np.array([n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0])
+        l2 = n0 * t1 - n1 * t0
+        lateral = (n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, l2)
         pitch = math.atan(-m)
-        phi = math.asin(max(-1.0, min(1.0, float(lateral[2]))))
+        phi = math.asin(max(-1.0, min(1.0, l2)))
         # normal curvature along the heading: second directional derivative over (1 + m^2)^(3/2),
         # scaled by the normal's vertical component (Euler's formula for a graph surface)
         h_ss = hxx * c * c + 2.0 * hxy * c * s + hyy * s * s
         kn = h_ss / (tn**2) / nrm
-        return LocalFrame(height_m=h, normal=normal, tangent=tangent, lateral=lateral, pitch_rad=pitch,
+        return LocalFrame(height_m=h, normal=(n0, n1, n2), tangent=(t0, t1, t2), lateral=lateral, pitch_rad=pitch,
                           phi_rad=phi, normal_curvature_1pm=kn)
 
     # ---- the render mesh ----------------------------------------------------------------

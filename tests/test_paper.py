@@ -1,12 +1,14 @@
-"""The paper's experiment (section 4) with the full stack, vision in the loop: the controlled torso keeps a
-higher minimum stability index than the locked one on the same trajectory (tracks within 0.5 m)."""
+"""The paper's experiment (section 4) with the full stack, gates known as in the paper's simulation (oracle
+perception): the controlled torso, replaying the locked run's curvature commands, keeps a higher minimum
+stability index than the locked one on the same turns (tracks within 0.5 m), and in the first two turns of the
+locked run the outer ski almost loses contact (under 10 % of the load), as the paper saw."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-from autoski.config import Config
+from autoski.config import Config, replace_path
 from autoski.paper import run_paper
 from sim.course import load_course
 
@@ -14,11 +16,13 @@ COURSE = Path(__file__).resolve().parent.parent / "courses" / "paper.yaml"
 
 
 def test_paper_locked_vs_controlled(tmp_path: Path) -> None:
-    comp = run_paper(load_course(COURSE), Config(), tmp_path, progress=False)
+    comp = run_paper(load_course(COURSE), replace_path(Config(), "perception.mode", "oracle"), tmp_path,
+                     progress=False)
     print(json.dumps(comp, indent=1))
     assert comp["status"] == {"locked": "finished", "controlled": "finished"}
     assert comp["min_stability_index"]["controlled"] > comp["min_stability_index"]["locked"]
     assert comp["max_track_deviation_m"] <= 0.5
+    assert comp["outer_ski_min_load_fraction_first_turns"]["locked"] < 0.1
     assert comp["gates_passed"]["locked"] == comp["gates_passed"]["controlled"] == comp["gates_total"]
     # speed from 2 m/s to about 5 m/s, as in the paper
     assert 4.0 <= comp["max_speed_mps"]["locked"] <= 6.0

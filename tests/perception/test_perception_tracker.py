@@ -294,3 +294,105 @@ def tl_source():  # type: ignore[no-untyped-def]
     from perception.messages import PerceptionSource
 
     return PerceptionSource.VISION
+
+
+# ---------------------------------------------------------------------------------------------------
+# far gates: confirmed only once localised
+
+
+def _along_cov(x: float, y: float, sigma_along: float, sigma_across: float) -> tuple[tuple[float, float], ...]:
+    r = math.hypot(x, y)
+    c, s = x / r, y / r
+    a2, b2 = sigma_along**2, sigma_across**2
+    return ((a2 * c * c + b2 * s * s, (a2 - b2) * c * s), ((a2 - b2) * c * s, a2 * s * s + b2 * c * c))
+
+
+def _far_pole(side: PoleSide, x: float, y: float, sigma_along: float) -> PoleDetection:
+    return replace(_pole(side, x, y), cov_s_m2=_along_cov(x, y, sigma_along, 0.1))  # type: ignore[arg-type]
+
+
+def test_far_track_stays_tentative_until_localised() -> None:
+    """A gate first seen 26 m ahead, its panel 7 px tall: the detector's range sigma is 1.5 m, and the error is
+    the same one frame after the other (the apparent height stays at one whole number of rows while the skier
+    closes in). M of N hits do not make it confirmed 2.3 m off the gate; nearer detections do."""
+    gate_x, pole_y = 26.0, 2.0  # left pole; the gate's centre lies at y = 0
+    trk = GateTracker(CAM, CFG.perception.gate, CFG.perception.tracker)
+    statuses, errors = [], []
+    for k in range(16):
+        pose = Pose2D(0.5 * k, 0.0, 0.0)
+        true_x = gate_x - pose.x_m
+        # the detector's range sigma grows with the square of the range (1.5 m at 23 m)
+        if k < 7:  # stuck at 23.3 m while the gate comes from 26 m to 23 m
+            det = _far_pole(PoleSide.LEFT, 23.3, pole_y, 0.0028 * 23.3**2)
+        else:  # nearer: the apparent height grows, the range is right to its (smaller) sigma
+            det = _far_pole(PoleSide.LEFT, true_x, pole_y, 0.0028 * true_x**2)
+        gd = GateDetection(GateColor.RED, GateExtent.LEFT_POLE, (det,), (det.ground_s_m[0], 0.0), 4.0,
+                           det.range_m, 0.5)
+        tl = trk.update(_frame(0.1 * k, gd), pose)
+        assert [t.track_id for t in tl.tracks] == [0]
+        statuses.append(tl.tracks[0].status)
+        errors.append(math.dist(tl.tracks[0].center_w_m, (gate_x, 0.0)))
+    first = statuses.index(TrackStatus.CONFIRMED)
+    assert first >= 3  # three hits of a far gate are not enough...
+    assert all(s is TrackStatus.CONFIRMED for s in statuses[first:])  # ...but it is confirmed on the way
+    assert errors[2] > 2.0  # (where it stood after three hits)
+    assert max(errors[first:]) < 2.0
+
+
+def test_both_panels_share_their_range_error() -> None:
+    """A pair's centre is about as uncertain along the line of sight as one of its poles (the two panels' ranges
+    err together), not half as much; the width, across the line of sight, is not made worse."""
+    model = GateTracker(CAM, CFG.perception.gate, CFG.perception.tracker).measurement_model
+    pl, pr = _far_pole(PoleSide.LEFT, 22.0, 2.0, 1.5), _far_pole(PoleSide.RIGHT, 22.0, -2.0, 1.5)
+    (m,) = model.measure(GateDetection(GateColor.RED, GateExtent.BOTH_POLES, (pl, pr), (22.0, 0.0), 4.0, 22.0, 1.0),
+                         POSE)
+    (ml,) = model.measure(GateDetection(GateColor.RED, GateExtent.LEFT_POLE, (pl,), (22.0, 0.0), 4.0, 22.0, 0.5),
+                          POSE)
+    assert m.R[0, 0] > 0.9 * ml.R[0, 0]  # along the line of sight (x): one pole's variance
+    assert m.R[2, 2] < 2.0 * (ml.R[1, 1] + 0.1)  # the width: two poles' across-variance, and little more
+    assert np.all(np.linalg.eigvalsh(m.R) > 0.0)
+
+
+def _fixture_detections(path: str) -> tuple[list[tuple[float, float]], list[tuple[Detections, Pose2D, Pose2D]]]:
+    """Detections of recorded frames (``tests/perception/data``): the true gates in W, and per frame the
+    detections, the odometry pose and the true skier pose."""
+    import json
+    from pathlib import Path
+
+    from perception.messages import CameraPose
+
+    data = json.loads((Path(__file__).resolve().parent / "data" / path).read_text(encoding="utf-8"))
+    frames = []
+    for f in data["frames"]:
+        cam = CameraPose(tuple(f["camera"]["position_s_m"]), tuple(tuple(r) for r in f["camera"]["rotation_s_c"]),
+                         tuple(f["camera"]["up_s"]))
+        gates = tuple(
+            GateDetection(GateColor(g["color"]), GateExtent(g["extent"]), tuple(
+                PoleDetection(PoleSide(p["side"]), tuple(p["ground_s_m"]), tuple(tuple(r) for r in p["cov_s_m2"]),
+                              p["range_m"], RangeSource(p["range_source"]), (0.0, 0.0), PixelBox(0, 0, 1, 1),
+                              p["panel_height_px"], p["touches_border"]) for p in g["poles"]),
+                tuple(g["center_s_m"]), g["width_m"], g["range_m"], g["score"]) for g in f["gates"])
+        frames.append((Detections(f["t_s"], cam, gates, ()), Pose2D(*f["odometry"]), Pose2D(*f["skier"])))
+    return [tuple(g) for g in data["gates_w_m"]], frames  # type: ignore[misc]
+
+
+def test_far_one_panel_gate_on_real_frames_is_not_confirmed_off_the_gate() -> None:
+    """Recorded detections (pybullet frames) of a gate first seen by one panel 26-28 m away, whose hard-edged
+    rendering is 8 rows tall while the panel projects to 7.1-8.1 px: seven frames ranged 0.3-2.8 m short. The
+    gate is confirmed at least 8 m ahead, never farther than 2 m from it, with one identity."""
+    gates, frames = _fixture_detections("far_gate_seed12.json")
+    trk = GateTracker(CAM, CFG.perception.gate, CFG.perception.tracker)
+    assocs = []
+    false_tracks: set[int] = set()
+    first: dict[int, float] = {}
+    for det, odo, skier in frames:
+        tl = trk.update(det, odo)
+        gates_odo = {i: odo.to_world(skier.to_skier(g)) for i, g in enumerate(gates)}
+        a = associate_tracks(_confirmed(tl), gates_odo, 2.0)
+        assocs.append(a)
+        false_tracks |= {t.track_id for t in _confirmed(tl)} - set(a.values())
+        for gid in a:
+            first.setdefault(gid, gates[gid][0] - skier.x_m)
+    assert false_tracks == set()
+    assert count_id_switches(assocs) == 0
+    assert first[4] >= 8.0
