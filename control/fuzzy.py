@@ -12,8 +12,9 @@ radial acceleration|, m/s^3), torso saturation (0..1). Outputs: trunk authority,
 Inference: crisp inputs clipped to their universes, trapezoidal memberships, AND = min, implication =
 min (clipping), aggregation = max, centroid defuzzification on a fixed grid of each output universe,
 integrating the sampled aggregate as piecewise linear (the centroid scikit-fuzzy computes). One
-scalar evaluation costs a few numpy calls on (terms x grid) arrays; ``evaluate_many`` vectorises
-over a batch of inputs.
+scalar evaluation costs a few numpy calls on (terms x grid) arrays, and the centroids are kept per
+activation vector (the memberships mostly sit on their plateaus, so the same vector recurs tick after
+tick); ``evaluate_many`` vectorises over a batch of inputs.
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pybullet as pb
 from numpy.typing import NDArray
@@ -268,10 +269,14 @@ class Scene:
             cam.width_px, cam.height_px, view, self.projection, shadow=0, lightDirection=[0.4, 0.3, 1.0],
             lightAmbientCoeff=0.75, lightDiffuseCoeff=0.35, lightSpecularCoeff=0.0,
             renderer=pb.ER_TINY_RENDERER, physicsClientId=self.cid)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
-        z = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
+        rgb: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
+                                                         cv2.COLOR_RGBA2RGB), dtype=np.uint8)
+        # metric depth from the z-buffer, far near / (far - (far - near) z), in float32, in place
+        depth = np.array(zbuf, dtype=np.float32).reshape(h, w)
         near, far = cam.near_m, cam.far_m
-        depth = (far * near / (far - (far - near) * z)).astype(np.float32)
+        np.multiply(depth, far - near, out=depth)
+        np.subtract(np.float32(far), depth, out=depth)
+        np.divide(np.float32(far * near), depth, out=depth)
         segm = np.asarray(seg, dtype=np.int32).reshape(h, w)
         return Image(rgb=rgb, depth_m=depth, segmentation=segm)
 

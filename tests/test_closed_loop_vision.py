@@ -1,8 +1,8 @@
 """Issue "Closed-loop autonomy": vision in the loop (camera, detector, tracker), 20 generated courses.
 
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``, seeds 100-119: at least 95 % of the gates
-passed, no fall, no obstacle collision. The failures are printed with their causes (run with ``-s``). Two worker processes; a
-vision episode takes about 6-10 s of wall time, so about 2-2.5 minutes on two cores.
+passed, no fall, no obstacle collision. The failures are printed with their causes (run with ``-s``). Two
+worker processes; a vision episode takes about 6-10 s of wall time, so about 1-2 minutes on two cores.
 """
 
 from __future__ import annotations

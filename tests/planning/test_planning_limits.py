@@ -53,7 +53,8 @@ def test_ski_bound_is_howe_at_maximum_edging() -> None:
     assert 1.0 / expected == pytest.approx(6.54, abs=0.01)
 
 
-@pytest.mark.parametrize(("v", "kappa"), [(0.0, None), (3.0, None), (4.0, None), (5.0, 2.75 / 25.0), (6.0, 2.75 / 36.0)])
+@pytest.mark.parametrize(("v", "kappa"),
+                         [(0.0, None), (3.0, None), (4.0, None), (5.0, 2.75 / 25.0), (6.0, 2.75 / 36.0)])
 def test_bound_in_force(v: float, kappa: float | None) -> None:
     # the ski bound (1/6.54 m) holds up to v = sqrt(2.75 * 6.54) = 4.24 m/s, then 2.75 / v^2 (the default bound
     # on v^2 kappa is 2.75 m/s^2)
