@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
+from functools import lru_cache
 
 from autoski.config import PathTrackingConfig
 from perception.messages import Pose2D
@@ -50,6 +52,7 @@ class CurvatureResponse:
         self.dt_s = dt_s
         self.lag_s = lag_s
         self._delay_ticks = max(0, round(dead_time_s / dt_s))
+        self._decay = math.exp(-dt_s / lag_s) if lag_s > 0.0 else 0.0  # lagged_curvature_1pm over one tick
         self._in_flight: deque[float] = deque(maxlen=self._delay_ticks or 1)
         self.kappa_1pm = 0.0
         self.reset()
@@ -73,16 +76,22 @@ class CurvatureResponse:
             self._in_flight.append(kappa_cmd_1pm)  # maxlen: the acting command leaves
         else:
             acting = kappa_cmd_1pm
-        self.kappa_1pm = lagged_curvature_1pm(self.kappa_1pm, acting, self.lag_s, self.dt_s)
+        self.kappa_1pm = acting + (self.kappa_1pm - acting) * self._decay
 
     @property
-    def in_flight(self) -> tuple[float, ...]:
-        return tuple(self._in_flight) if self._delay_ticks else ()
+    def in_flight(self) -> Sequence[float]:
+        """Oldest first (a live view: do not keep it across ``push``)."""
+        return self._in_flight if self._delay_ticks else ()
 
-    def input_at(self, t_s: float, kappa_cmd_1pm: float) -> float:
-        """The command acting on the lag at ``t_s`` from now, ``kappa_cmd_1pm`` held from the next tick on."""
-        i = int(t_s / self.dt_s)
-        return self._in_flight[i] if i < self._delay_ticks else kappa_cmd_1pm
+
+@lru_cache(maxsize=64)
+def _prediction_steps(horizon_s: float, lag_s: float, dt_s: float) -> tuple[float, float, tuple[int, ...]]:
+    """(step length, lag decay per step, tick index of each step's midpoint) of a prediction over
+    ``horizon_s`` (constant per planner: computed once)."""
+    steps = max(1, math.ceil(horizon_s / PREDICTION_STEP_S - 1e-9))
+    dt = horizon_s / steps
+    decay = math.exp(-dt / lag_s) if lag_s > 0.0 else 0.0
+    return dt, decay, tuple(int((i + 0.5) * dt / dt_s) for i in range(steps))
 
 
 def predict_pose(pose: Pose2D, speed_mps: float, response: CurvatureResponse, kappa_cmd_1pm: float,
@@ -90,16 +99,18 @@ def predict_pose(pose: Pose2D, speed_mps: float, response: CurvatureResponse, ka
     """The pose after ``horizon_s`` and the achieved curvature then: the commands in flight, then
     ``kappa_cmd_1pm`` held; the speed constant."""
     x, y, psi = pose.x_m, pose.y_m, pose.heading_rad
-    steps = max(1, math.ceil(horizon_s / PREDICTION_STEP_S - 1e-9))
-    dt = horizon_s / steps
+    dt, decay, ticks = _prediction_steps(horizon_s, response.lag_s, response.dt_s)
+    in_flight = response.in_flight
+    n = len(in_flight)
     k = response.kappa_1pm
-    for i in range(steps):
-        u = response.input_at((i + 0.5) * dt, kappa_cmd_1pm)
-        k_next = lagged_curvature_1pm(k, u, response.lag_s, dt)
-        dpsi = speed_mps * dt * 0.5 * (k + k_next)
+    ds = speed_mps * dt
+    for i in ticks:
+        u = in_flight[i] if i < n else kappa_cmd_1pm
+        k_next = u + (k - u) * decay
+        dpsi = ds * 0.5 * (k + k_next)
         mid = psi + 0.5 * dpsi
-        x += speed_mps * dt * math.cos(mid)
-        y += speed_mps * dt * math.sin(mid)
+        x += ds * math.cos(mid)
+        y += ds * math.sin(mid)
         psi += dpsi
         k = k_next
     return Pose2D(x, y, psi), k
