@@ -472,6 +472,9 @@ class TrackerConfig:
     gate_probability: float = fld(0.999, lo=0.5, hi=0.999999, doc="chi-square gate of the Mahalanobis test")
     confirm_hits: int = fld(3, lo=1, hi=50, doc="M of M-of-N confirmation")
     confirm_window: int = fld(5, lo=1, hi=50, doc="N of M-of-N confirmation")
+    confirm_max_sigma_m: float = fld(0.6, lo=0.01, hi=100.0, unit="m",
+                                     doc="and a gate track is confirmed only once a pole's position sigma (largest "
+                                         "axis) is this small")
     delete_misses: int = fld(10, lo=1, hi=100, doc="consecutive misses in view that delete a confirmed track")
     visible_margin_px: float = fld(12.0, lo=0.0, hi=200.0, unit="px", doc="in view: panel this far inside")
     visible_min_range_m: float = fld(3.0, lo=0.0, hi=50.0, unit="m", doc="closer gates are not expected seen")

@@ -8,7 +8,7 @@ Stone Soup style roles, each a small class with one verb:
 - ``MahalanobisHungarianAssociator.associate``: chi-square gated Mahalanobis costs, colour-mismatch penalty,
   ``scipy.optimize.linear_sum_assignment``; gated-out cells get a large finite cost, never inf or NaN.
 - ``GateInitiator.initiate``: a tentative track from an unassociated detection that knows its side.
-- ``GateConfirmer.confirms``: M of N hits, and the gate localised (one pole known to ``CONFIRM_MAX_SIGMA_M``).
+- ``GateConfirmer.confirms``: M of N hits, and the gate localised (one pole known to ``confirm_max_sigma_m``).
 - ``GateDeleter.delete``: tentative tracks that can no longer make M of N, confirmed tracks missed too often
   while in view, tracks left behind.
 - obstacles: ``perception.obstacles.ObstacleTracker`` (a Kalman filter per rock or tree, the same gating).
@@ -53,11 +53,6 @@ from perception.obstacles import ObstacleTracker
 FloatArray = npt.NDArray[np.float64]
 
 GATED_OUT_COST = 1.0e6  # finite: linear_sum_assignment must never see inf or NaN
-# A confirmed track says "a gate stands here" to the ~2 m the planner and the metrics associate with: 3.3 sigma
-# of this (the largest axis of a pole's position covariance). M of N hits alone do not say it far away: there
-# the range comes from a panel a few pixels tall (quantized to whole rows in hard-edged renders), sigma 1.5-2.5 m
-# per detection at 22-28 m, about 0.9 m after three of them, and consecutive errors share their sign.
-CONFIRM_MAX_SIGMA_M = 0.6
 
 _H_BOTH = np.eye(3)
 _H_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])  # left pole = (x, y + w/2)
@@ -75,11 +70,6 @@ class Measurement:
     color: GateColor
     can_initiate: bool
     penalty: float = 0.0  # added to the association cost
-
-
-def _unit(dx: float, dy: float) -> tuple[float, float]:
-    n = math.hypot(dx, dy)
-    return (dx / n, dy / n) if n > 1e-9 else (1.0, 0.0)
 
 
 class GateMeasurementModel:
@@ -117,21 +107,11 @@ class GateMeasurementModel:
             lx, ly, cl = self._pole_w(det.poles[0].ground_s_m, det.poles[0].cov_s_m2, pose)
             rx, ry, cr = self._pole_w(det.poles[1].ground_s_m, det.poles[1].cov_s_m2, pose)
             z = np.array([0.5 * (lx + rx), 0.5 * (ly + ry), ly - ry])
-            # z = A [pl; pr]: R = A [[Cl, K], [K^T, Cr]] A^T. The two panels stand at about the same range and
-            # height, so their ranges share most of their error (the same rows quantize both apparent heights,
-            # the same snow lies under both feet): the common part K = c^2 ul ur^T, with ul, ur the lines of
-            # sight and c^2 the smaller of the two variances along them. It does not average out in the centre
-            # (which is then about as uncertain along the line of sight as one pole) and cancels in the width.
-            ulx, uly = _unit(lx - pose.x_m, ly - pose.y_m)
-            urx, ury = _unit(rx - pose.x_m, ry - pose.y_m)
-            c2 = min(ulx * ulx * cl[0] + 2.0 * ulx * uly * cl[1] + uly * uly * cl[2],
-                     urx * urx * cr[0] + 2.0 * urx * ury * cr[1] + ury * ury * cr[2])
+            # z = A [pl; pr] with independent poles: R = A blockdiag(Cl, Cr) A^T
             sxx, sxy, syy = cl[0] + cr[0], cl[1] + cr[1], cl[2] + cr[2]
-            R = np.array([[0.25 * sxx + 0.5 * c2 * ulx * urx + odo, 0.25 * (sxy + c2 * (ulx * ury + uly * urx)),
-                           0.5 * (cl[1] - cr[1] + c2 * (uly * urx - ulx * ury))],
-                          [0.0, 0.25 * syy + 0.5 * c2 * uly * ury + odo, 0.5 * (cl[2] - cr[2])],
-                          [0.0, 0.0, syy - 2.0 * c2 * uly * ury]])
-            R[1, 0], R[2, 0], R[2, 1] = R[0, 1], R[0, 2], R[1, 2]
+            R = np.array([[0.25 * sxx + odo, 0.25 * sxy, 0.5 * (cl[1] - cr[1])],
+                          [0.25 * sxy, 0.25 * syy + odo, 0.5 * (cl[2] - cr[2])],
+                          [0.5 * (cl[1] - cr[1]), 0.5 * (cl[2] - cr[2]), syy]])
             return [Measurement(z, _H_BOTH, R, det.color, True)]
         pole = det.poles[0]
         wx, wy, c = self._pole_w(pole.ground_s_m, pole.cov_s_m2, pose)
@@ -341,12 +321,18 @@ class GateInitiator:
 class GateConfirmer:
     """Decides when a tentative track becomes confirmed: M of its last N frames in view were hits, and the gate
     is localised (the better known of its two poles has a position sigma, along its covariance's largest axis,
-    of at most ``max_sigma_m``). A gate first seen far away stays tentative, associating and being updated,
-    until nearer detections (or enough far ones) pin it down."""
+    of at most ``confirm_max_sigma_m``). A gate first seen far away stays tentative, associating and being
+    updated, until nearer detections (or enough far ones) pin it down.
 
-    def __init__(self, cfg: TrackerConfig, max_sigma_m: float = CONFIRM_MAX_SIGMA_M) -> None:
+    Why: a confirmed track says "a gate stands here" to the ~2 m the planner and the metrics associate with:
+    3.3 sigma of 0.6 m. M of N hits alone do not say it far away: there the range comes from a panel a few
+    pixels tall (quantized to whole rows in hard-edged renders), sigma 1.5-2.5 m per detection at 22-28 m,
+    about 0.9 m after three of them, and consecutive errors share their sign (seed 12, gate 4: confirmed
+    2.2 m off with the M-of-N rule alone)."""
+
+    def __init__(self, cfg: TrackerConfig) -> None:
         self.cfg = cfg
-        self.max_sigma_m = max_sigma_m
+        self.max_sigma_m = cfg.confirm_max_sigma_m
 
     @staticmethod
     def pole_sigma_m(P: FloatArray) -> float:

@@ -339,20 +339,6 @@ def test_far_track_stays_tentative_until_localised() -> None:
     assert max(errors[first:]) < 2.0
 
 
-def test_both_panels_share_their_range_error() -> None:
-    """A pair's centre is about as uncertain along the line of sight as one of its poles (the two panels' ranges
-    err together), not half as much; the width, across the line of sight, is not made worse."""
-    model = GateTracker(CAM, CFG.perception.gate, CFG.perception.tracker).measurement_model
-    pl, pr = _far_pole(PoleSide.LEFT, 22.0, 2.0, 1.5), _far_pole(PoleSide.RIGHT, 22.0, -2.0, 1.5)
-    (m,) = model.measure(GateDetection(GateColor.RED, GateExtent.BOTH_POLES, (pl, pr), (22.0, 0.0), 4.0, 22.0, 1.0),
-                         POSE)
-    (ml,) = model.measure(GateDetection(GateColor.RED, GateExtent.LEFT_POLE, (pl,), (22.0, 0.0), 4.0, 22.0, 0.5),
-                          POSE)
-    assert m.R[0, 0] > 0.9 * ml.R[0, 0]  # along the line of sight (x): one pole's variance
-    assert m.R[2, 2] < 2.0 * (ml.R[1, 1] + 0.1)  # the width: two poles' across-variance, and little more
-    assert np.all(np.linalg.eigvalsh(m.R) > 0.0)
-
-
 def _fixture_detections(path: str) -> tuple[list[tuple[float, float]], list[tuple[Detections, Pose2D, Pose2D]]]:
     """Detections of recorded frames (``tests/perception/data``): the true gates in W, and per frame the
     detections, the odometry pose and the true skier pose."""
@@ -378,7 +364,7 @@ def _fixture_detections(path: str) -> tuple[list[tuple[float, float]], list[tupl
 
 def test_far_one_panel_gate_on_real_frames_is_not_confirmed_off_the_gate() -> None:
     """Recorded detections (pybullet frames) of a gate first seen by one panel 26-28 m away, whose hard-edged
-    rendering is 8 rows tall while the panel projects to 7.1-8.1 px: seven frames ranged 0.3-2.8 m short. The
+    rendering is 8 rows tall while the panel projects to 7.1-8.1 px: seven frames ranged 0.3-2.7 m short. The
     gate is confirmed at least 8 m ahead, never farther than 2 m from it, with one identity."""
     gates, frames = _fixture_detections("far_gate_seed12.json")
     trk = GateTracker(CAM, CFG.perception.gate, CFG.perception.tracker)
