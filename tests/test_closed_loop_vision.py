@@ -11,9 +11,9 @@ import pytest
 from closed_loop_common import report, ski_courses
 
 SEEDS = list(range(100, 120))
-# Measured with the defaults: 158/160 = 0.988, no collision, no fall, least true stability index 0.31.
-# Missed: seed 104 gate 5 and seed 110 gate 4 (both right after an obstacle passed on the side away from the
-# next gate: the turn back comes too late at 6 m/s). The target:
+# Measured with the defaults: 156/160 = 0.975, no collision, no fall. Missed: seed 100 gate 5, 104 gate 5, 110
+# gate 4, 112 gate 6, each right after an obstacle passed on the side away from that gate (on 110 the tree
+# hid the gate until 14 m before it): the turn back comes too late at 6 m/s. The target:
 GATE_RATE_TARGET = 0.95
 
 
