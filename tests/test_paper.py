@@ -10,6 +10,7 @@ from pathlib import Path
 
 from autoski.config import Config, replace_path
 from autoski.paper import run_paper
+from autoski.trace import read_trace
 from sim.course import load_course
 
 COURSE = Path(__file__).resolve().parent.parent / "courses" / "paper.yaml"
@@ -26,6 +27,11 @@ def test_paper_locked_vs_controlled(tmp_path: Path) -> None:
     assert comp["gates_passed"]["locked"] == comp["gates_passed"]["controlled"] == comp["gates_total"]
     # speed from 2 m/s to about 5 m/s, as in the paper
     assert 4.0 <= comp["max_speed_mps"]["locked"] <= 6.0
+    # the same turns: the controlled run replays the locked run's curvature commands tick by tick
+    locked = read_trace(tmp_path / "locked" / "trace.csv")["kappa_cmd_1pm"]
+    controlled = read_trace(tmp_path / "controlled" / "trace.csv")["kappa_cmd_1pm"]
+    n = min(len(locked), len(controlled)) - 1  # the last row of a trace is the end state (no command)
+    assert n > 1000 and locked[:n] == controlled[:n]
     for name in ("comparison.json", "fig9_track.png", "fig10_forces.png", "fig11_zmp.png", "locked/metrics.json",
                  "controlled/trace.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
