@@ -36,11 +36,10 @@ def wrap_angle_rad(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def lagged_curvature_1pm(kappa_achieved_1pm: float, kappa_cmd_1pm: float, lag_s: float, t_s: float) -> float:
-    """The achieved curvature after ``t_s`` with the command held (first-order lag)."""
-    if lag_s <= 0.0:
-        return kappa_cmd_1pm
-    return kappa_cmd_1pm + (kappa_achieved_1pm - kappa_cmd_1pm) * math.exp(-t_s / lag_s)
+def lag_decay(t_s: float, lag_s: float) -> float:
+    """How much of the gap between the achieved curvature and a held command a first-order lag ``lag_s``
+    leaves after ``t_s`` (0: no lag)."""
+    return math.exp(-t_s / lag_s) if lag_s > 0.0 else 0.0
 
 
 class CurvatureResponse:
@@ -52,7 +51,7 @@ class CurvatureResponse:
         self.dt_s = dt_s
         self.lag_s = lag_s
         self._delay_ticks = max(0, round(dead_time_s / dt_s))
-        self._decay = math.exp(-dt_s / lag_s) if lag_s > 0.0 else 0.0  # lagged_curvature_1pm over one tick
+        self._decay = lag_decay(dt_s, lag_s)  # per tick
         self._in_flight: deque[float] = deque(maxlen=self._delay_ticks or 1)
         self.kappa_1pm = 0.0
         self.reset()
@@ -90,7 +89,7 @@ def _prediction_steps(horizon_s: float, lag_s: float, dt_s: float) -> tuple[floa
     ``horizon_s`` (constant per planner: computed once)."""
     steps = max(1, math.ceil(horizon_s / PREDICTION_STEP_S - 1e-9))
     dt = horizon_s / steps
-    decay = math.exp(-dt / lag_s) if lag_s > 0.0 else 0.0
+    decay = lag_decay(dt, lag_s)
     return dt, decay, tuple(int((i + 0.5) * dt / dt_s) for i in range(steps))
 
 
