@@ -99,49 +99,6 @@ class OracleFusion:
         return tuple(obs)
 
 
-LINE_OF_SIGHT_GAP_M = 3.0  # obstacle estimates of one kind this close along W x ...
-LATERAL_GAP_M = 0.5  # ... and this close across it are one obstacle seen at several ranges
-
-
-def merge_obstacle_chains(obstacles: tuple[ObstacleEstimate, ...]) -> tuple[ObstacleEstimate, ...]:
-    """Vision's obstacle ranges come from apparent size; one tree or rock seen from far to near becomes a
-    chain of estimates strung out along the line of sight (seed 101: one tree as six discs over 10 m, the line
-    swerving around all of them and missing the next gate). Same-kind estimates closer than the gaps above are
-    merged (single linkage): the hits-weighted centre, the largest radius, the lowest id."""
-    if len(obstacles) < 2:
-        return obstacles
-    parent = list(range(len(obstacles)))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, a in enumerate(obstacles):
-        for j in range(i + 1, len(obstacles)):
-            b = obstacles[j]
-            if (a.kind == b.kind and abs(a.center_w_m[0] - b.center_w_m[0]) <= LINE_OF_SIGHT_GAP_M
-                    and abs(a.center_w_m[1] - b.center_w_m[1]) <= LATERAL_GAP_M):
-                parent[root(j)] = root(i)
-    groups: dict[int, list[ObstacleEstimate]] = {}
-    for i, ob in enumerate(obstacles):
-        groups.setdefault(root(i), []).append(ob)
-    merged: list[ObstacleEstimate] = []
-    for members in groups.values():
-        if len(members) == 1:
-            merged.append(members[0])
-            continue
-        w = [max(m.hits, 1) for m in members]
-        sw = float(sum(w))
-        cx = sum(wi * m.center_w_m[0] for wi, m in zip(w, members)) / sw
-        cy = sum(wi * m.center_w_m[1] for wi, m in zip(w, members)) / sw
-        first = min(members, key=lambda m: m.obstacle_id)
-        merged.append(replace(first, center_w_m=(cx, cy), radius_m=max(m.radius_m for m in members),
-                              hits=int(sw), last_seen_s=max(m.last_seen_s for m in members)))
-    return tuple(sorted(merged, key=lambda m: m.obstacle_id))
-
-
 def camera_pose_s(frame: CameraFrame) -> CameraPose:
     """The camera's pose in the skier frame S as perception reads it, with gravity's up direction in S
     (the snow normal leans downhill on a slope; gates stand vertical)."""
@@ -195,7 +152,6 @@ class PerceptionPipeline:
             self.last_detections = det
             self.detections += len(det.gates)
             tracks = self._tracker.update(det, odometry)
-            tracks = replace(tracks, obstacles=merge_obstacle_chains(tracks.obstacles))
         self._busy_s += time.perf_counter() - t0
         for tr in tracks.confirmed():
             d = min(math.hypot(tr.center_w_m[0] - gx, tr.center_w_m[1] - gy) for gx, gy in self._gates) \
