@@ -1,15 +1,17 @@
 """Drivers built on the stability controller: the bridge from the simulator's observation to the
 controller's input, a sinusoidal-curvature open loop (issue "Stability control", item 6), the full
-autonomy stack (perception, planning, control) of the closed loop, and a command replay that skis a recorded
-run's curvature commands again (the paper's second run, "in both cases performed turns were the same").
+autonomy stack (perception, planning, control) of the closed loop, and a track replay that skis a recorded
+run's line again (the paper's second run, "in both cases performed turns were the same").
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autoski.config import Config
 from autoski.perception_pipeline import PerceptionPipeline
@@ -24,6 +26,7 @@ from sim.course import Course
 from sim.messages import JointCommand, Observation, StepResult
 
 MIN_SPEED_FOR_CURVATURE_MPS = 0.5
+FloatArray = NDArray[np.float64]
 
 
 def controller_input(obs: Observation, kappa_cmd_1pm: float) -> ControllerInput:
@@ -129,28 +132,65 @@ class Autonomy:
         return self.perception.summary() if self._perception is not None else {"mode": "none"}
 
 
-class CommandReplay:
-    """Skis the curvature commands of a recorded run again, tick by tick, through the stability controller:
-    the same turns with another controller setting (the paper's second run: "in both cases performed turns
-    were the same"). No perception or planner; past the recording the last command is held."""
+@dataclass(frozen=True)
+class ReferenceTrack:
+    """A recorded run's line, indexed by the distance downhill x: position, heading and curvature command."""
+
+    x_m: FloatArray
+    y_m: FloatArray
+    heading_rad: FloatArray  # unwrapped
+    kappa_cmd_1pm: FloatArray
+
+    @classmethod
+    def from_rows(cls, rows: list[TraceRow]) -> ReferenceTrack:
+        """The rows' true track (x increasing: the skier goes downhill) and their curvature commands."""
+        ahead = [r for r in rows if math.isfinite(r.x_m) and math.isfinite(r.y_m)]
+        if len(ahead) < 2:
+            raise ValueError("a track replay needs a recorded run of at least two rows")
+        return cls(x_m=np.maximum.accumulate(np.array([r.x_m for r in ahead])),
+                   y_m=np.array([r.y_m for r in ahead]),
+                   heading_rad=np.unwrap(np.array([r.heading_rad for r in ahead])),
+                   kappa_cmd_1pm=np.array([r.kappa_cmd_1pm if math.isfinite(r.kappa_cmd_1pm) else 0.0
+                                           for r in ahead]))
+
+    def curvature(self, pose: Pose2D, speed_mps: float, preview_s: float) -> float:
+        """The curvature to ski the line again from ``pose``: the recorded command at this x (feedforward)
+        plus the pure-pursuit correction toward the line with a preview L = v T,
+        2 (e_y + L e_psi) / L^2 (e_y: lateral error to the line, e_psi: heading error; both zero on it)."""
+        x = pose.x_m
+        kappa_ff = float(np.interp(x, self.x_m, self.kappa_cmd_1pm))
+        y_ref = float(np.interp(x, self.x_m, self.y_m))
+        psi_ref = float(np.interp(x, self.x_m, self.heading_rad))
+        e_y = (y_ref - pose.y_m) * math.cos(psi_ref)
+        e_psi = (psi_ref - pose.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+        preview_m = max(speed_mps, MIN_SPEED_FOR_CURVATURE_MPS) * preview_s
+        return kappa_ff + 2.0 * (e_y + preview_m * e_psi) / (preview_m * preview_m)
+
+
+class TrackReplay:
+    """Skis a recorded run's line again through the stability controller: the same turns with another
+    controller setting (the paper's second run: "in both cases performed turns were the same"). No perception
+    or planner: the recorded curvature commands, indexed by the distance downhill, are the feedforward, and a
+    pure-pursuit correction on the robot's odometry (preview ``run.replay_preview_s``) keeps it on the
+    recorded track, which an open-loop replay of the commands drifts from (0.7-0.9 m over the paper's course:
+    the other torso setting changes how the carved curvature answers a command)."""
 
     def __init__(self, rows: list[TraceRow]) -> None:
-        if not rows:
-            raise ValueError("a command replay needs a recorded run")
-        self._kappas = [r.kappa_cmd_1pm if math.isfinite(r.kappa_cmd_1pm) else 0.0 for r in rows]
+        self.reference = ReferenceTrack.from_rows(rows)
         self._controller: StabilityController | None = None
-        self._tick = 0
+        self._preview_s = 3.0
 
     def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
         self._controller = StabilityController(config)
-        self._tick = 0
+        self._preview_s = config.run.replay_preview_s
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
         assert self._controller is not None
-        kappa = self._kappas[min(self._tick, len(self._kappas) - 1)]
-        self._tick += 1
-        out = self._controller.step(controller_input(result.observation, kappa))
-        return joint_command(out), control_info(out, kappa, planner_status="command_replay")
+        obs = result.observation
+        pose = Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
+        kappa = self.reference.curvature(pose, obs.speed_mps, self._preview_s)
+        out = self._controller.step(controller_input(obs, kappa))
+        return joint_command(out), control_info(out, kappa, planner_status="track_replay")
 
     def summary(self) -> dict[str, Any]:
-        return {"mode": "command_replay"}
+        return {"mode": "track_replay"}

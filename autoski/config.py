@@ -248,6 +248,9 @@ class SimConfig:
     contact_damping_nspm: float = fld(1000.0, lo=1.0, hi=1.0e5, unit="N s/m", doc="ski-snow contact damping")
     terrain_cell_m: float = fld(1.0, lo=0.1, hi=5.0, unit="m", doc="terrain grid spacing")
     render_tile_m: float = fld(10.0, lo=2.0, hi=100.0, unit="m", doc="terrain render tile size")
+    render_lod_m: float = fld(15.0, lo=0.0, hi=500.0, unit="m",
+                              doc="terrain tiles farther than this are drawn from every 2nd grid node, farther "
+                                  "than twice it from every 4th (0: all at full detail)")
     distractors: int = fld(0, lo=0, hi=50, doc="red/blue skier-like distractor objects placed beside the course")
     max_time_s: float = fld(120.0, lo=1.0, hi=3600.0, unit="s", doc="episode timeout")
     sensors: SensorsConfig = section(SensorsConfig)
@@ -817,6 +820,9 @@ class ControllerConfig:
 @dataclass(frozen=True)
 class RunConfig:
     seed: int = fld(0, lo=0, hi=2**31 - 1, doc="episode seed (noise, dropout); course seeds are separate")
+    replay_preview_s: float = fld(3.0, lo=0.5, hi=20.0, unit="s",
+                                  doc="`autoski paper`: preview time of the second run's pure pursuit of the "
+                                      "first run's track (lookahead = speed x this)")
 
 
 @dataclass(frozen=True)

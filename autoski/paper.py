@@ -4,9 +4,9 @@ The test course (``courses/paper.yaml``: skis with a 9 m sidecut, start at 2 m/s
 speed rising to about 4-5 m/s, the first two turns tight at low speed) is skied twice with the same
 config, seed and course. First with the trunk locked at zero and the full stack (perception, planner,
 stability controller); then with the trunk controlled by the fuzzy regulator on the same turns: the
-first run's curvature commands are replayed tick by tick through the stability controller
-(``autoski.autonomy.CommandReplay``; the paper: "in both cases performed turns were the same"), so the
-two runs differ only by what the trunk does. Written:
+first run's line is skied again through the stability controller, its curvature commands (by distance
+downhill) as the feedforward and a pure pursuit of its track on top (``autoski.autonomy.TrackReplay``; the
+paper: "in both cases performed turns were the same"), so the two runs differ only by what the trunk does. Written:
 ``locked/`` and ``controlled/`` run directories, ``comparison.json``, ``fig9_track.png`` (both
 tracks), ``fig10_forces.png`` (forces perpendicular to each ski, both runs), ``fig11_zmp.png``
 (true ZMP of both runs with the edging angle in degrees / 20, as the paper's Fig. 11).
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from autoski.autonomy import Autonomy, CommandReplay
+from autoski.autonomy import Autonomy, TrackReplay
 from autoski.config import Config, replace_path
 from autoski.plots import course_map, forces_plot, zmp_plot
 from autoski.rundir import write_json, write_run
@@ -71,10 +71,10 @@ def run_paper(course: Course, config: Config, out: Path, progress: bool) -> dict
     for torso in TORSO_MODES:
         cfg = replace_path(config, "controller.torso", torso, "paper")
         if torso == TORSO_MODES[0]:
-            driver: Autonomy | CommandReplay = first
+            driver: Autonomy | TrackReplay = first
             render = cfg.perception.mode == "vision"
         else:
-            driver = CommandReplay(results[TORSO_MODES[0]].rows)
+            driver = TrackReplay(results[TORSO_MODES[0]].rows)
             render = False
         results[torso] = run_episode(course, cfg, cfg.run.seed, driver, render=render, progress=progress)
         run_dir = out / torso

@@ -45,12 +45,13 @@ import numpy.typing as npt
 
 from autoski.config import PlannerConfig
 from perception.messages import PoleSide
-from planning.boxqp import QPStatus, solve_box_qp
+from planning.boxqp import BoxQP, QPStatus
 from planning.passages import PassageWindow
 
 FloatArray = npt.NDArray[np.float64]
 BoundFn = Callable[[FloatArray], FloatArray]
 FIXED_NODES = 2
+HESSIAN_HALF_BANDWIDTH = 3  # the cost's third differences couple nodes 3 apart (the passage terms 1 apart)
 BIG_M = 1.0e6
 NO_ID = -1
 CLEARANCE_TOLERANCE_M = 1e-9
@@ -241,7 +242,11 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
     P = _hessian(n, h, settings.curvature_rate_weight_m2).copy()
     if settings.end_heading_weight_1pm > 0.0 and n >= FIXED_NODES + 2:
         # the line ends along the fall line (W x): past the last gate in view the next one lies across it
-        P[n - 2:, n - 2:] += settings.end_heading_weight_1pm / (h * h) * np.array([[1.0, -1.0], [-1.0, 1.0]])
+        e = settings.end_heading_weight_1pm / (h * h)
+        P[n - 2, n - 2] += e
+        P[n - 2, n - 1] -= e
+        P[n - 1, n - 2] -= e
+        P[n - 1, n - 1] += e
     b = np.zeros(n)
     const = 0.0
     lo = np.full(n, -BIG_M)
@@ -259,9 +264,14 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
             hi[k] = min(hi[k], w.hi_y_m)
         window_nodes[w.gate_id] = nodes
         f = u - j
-        a = np.array([1.0 - f, f])
-        P[j:j + 2, j:j + 2] += wgt * np.outer(a, a)
-        b[j:j + 2] += wgt * w.passage_w_m[1] * a
+        a0, a1 = 1.0 - f, f  # the crossing's interpolation weights on nodes j, j + 1
+        P[j, j] += wgt * (a0 * a0)
+        P[j, j + 1] += wgt * (a0 * a1)
+        P[j + 1, j] += wgt * (a1 * a0)
+        P[j + 1, j + 1] += wgt * (a1 * a1)
+        wy = wgt * w.passage_w_m[1]
+        b[j] += wy * a0
+        b[j + 1] += wy * a1
         const += wgt * w.passage_w_m[1] ** 2
     d = xs - start.x_m
     straight = y0 + s0 * d
@@ -311,6 +321,7 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     h = settings.step_m
     H = 2.0 * P[FIXED_NODES:, FIXED_NODES:]
     c = 2.0 * (P[FIXED_NODES:, :FIXED_NODES] @ fixed - b[FIXED_NODES:])
+    qp = BoxQP(H, c, HESSIAN_HALF_BANDWIDTH)  # one factorisation, shared by the side combinations
     bound = kappa_bound(xs)
     relevant = [d for d in keepouts
                 if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
@@ -319,11 +330,22 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     # gate may call for the other side)
     committed_x = windows[-1].x_m if windows else -math.inf
     sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
+    no_disc = np.zeros(xs.shape[0], dtype=bool)  # nodes bounded by a disc, before any is (never written)
+
+    solved: dict[tuple[tuple[int, int], ...], tuple[PlannedLine | None, list[int]]] = {}
 
     def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
-        lo, hi = pr.lo.copy(), pr.hi.copy()
-        by_disc_lo = np.zeros(xs.shape[0], dtype=bool)
-        by_disc_hi = np.zeros(xs.shape[0], dtype=bool)
+        """(the line on these sides, None if their bounds are inconsistent; the discs it enters whose side is
+        not given); each combination is solved once (the searches with and without the committed sides meet)."""
+        key = tuple(sides.items())
+        known = solved.get(key)
+        if known is None:
+            known = solved[key] = compute(sides)
+        return known[0], list(known[1])
+
+    def compute(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
+        lo, hi = pr.lo, pr.hi
+        by_disc_lo = by_disc_hi = no_disc
         for d in relevant:
             side = sides.get(d.obstacle_id)
             if side is None:
@@ -332,17 +354,17 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
             oy = d.center_w_m[1]
             if side > 0:
                 need = np.where(mask, oy + half, -BIG_M)
-                by_disc_lo |= need > lo
+                by_disc_lo = by_disc_lo | (need > lo)
                 lo = np.maximum(lo, need)
             else:
                 need = np.where(mask, oy - half, BIG_M)
-                by_disc_hi |= need < hi
+                by_disc_hi = by_disc_hi | (need < hi)
                 hi = np.minimum(hi, need)
         relax_lo = lo > pr.reach_hi
         relax_hi = hi < pr.reach_lo
         lo = np.where(relax_lo, pr.reach_hi, lo)
         hi = np.where(relax_hi, pr.reach_lo, hi)
-        res = solve_box_qp(H, c, lo[FIXED_NODES:], hi[FIXED_NODES:])
+        res = qp.solve(lo[FIXED_NODES:], hi[FIXED_NODES:])
         if res.status is QPStatus.INFEASIBLE:
             return None, []
         y = np.concatenate([fixed, res.x])
@@ -355,9 +377,11 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
         margins = {d.obstacle_id: polyline_margin_m(xs, y, d.center_w_m, d.radius_m) for d in relevant}
         hit = [k for k, m in margins.items() if m < -CLEARANCE_TOLERANCE_M]
         relaxed = relax_lo | relax_hi
-        unreachable = tuple(g for g, nodes in pr.window_nodes.items() if relaxed[nodes].any())
-        bent = (res.active_lower & by_disc_lo[FIXED_NODES:]) | (res.active_upper & by_disc_hi[FIXED_NODES:])
-        status = LineStatus.BENT_BY_OBSTACLE if bent.any() else LineStatus.CLEAR
+        unreachable = (tuple(g for g, nodes in pr.window_nodes.items() if relaxed[nodes].any()) if relaxed.any()
+                       else ())
+        bent = (by_disc_lo is not no_disc or by_disc_hi is not no_disc) and bool(
+            ((res.active_lower & by_disc_lo[FIXED_NODES:]) | (res.active_upper & by_disc_hi[FIXED_NODES:])).any())
+        status = LineStatus.BENT_BY_OBSTACLE if bent else LineStatus.CLEAR
         if hit:
             status = LineStatus.OBSTACLE_TOO_CLOSE
         line = PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(), status,

@@ -107,8 +107,11 @@ class Planner:
 
     def step(self, inp: PlannerInput) -> PlannerOutput:
         pose = inp.odometry_w
-        valid = all(math.isfinite(v) for v in (inp.t_s, pose.x_m, pose.y_m, pose.heading_rad, inp.speed_mps))
+        isfinite = math.isfinite
+        valid = (isfinite(inp.t_s) and isfinite(pose.x_m) and isfinite(pose.y_m) and isfinite(pose.heading_rad)
+                 and isfinite(inp.speed_mps))
         kappa_now = self._smoother.kappa_1pm
+        obstacles: list[Disc] = []
         if not valid:
             status = PlannerStatus.INVALID_INPUT
             raw = 0.0
@@ -116,6 +119,7 @@ class Planner:
             self._speed_mps = speed = abs(inp.speed_mps)
             self._update_speed_rate(inp.t_s, speed)
             self._memory.update(inp.t_s, pose, inp.tracks)
+            obstacles = self._memory.obstacles()
             predicted, kappa_pred = self._tracker.predict(pose, speed, self._response, kappa_now)
             upcoming = self._memory.upcoming(inp.t_s, self._pc.lookahead_gates + 1)
             if not upcoming:
@@ -127,7 +131,6 @@ class Planner:
                 status = PlannerStatus.FINISHED if finished else PlannerStatus.NO_GATE_VISIBLE
                 raw = self._tracker.hold_heading(predicted, speed)
             else:
-                obstacles = self._memory.obstacles()
                 key = (tuple(g.gate_id for g in upcoming), tuple(d.obstacle_id for d in obstacles))
                 plan = self._plan
                 if (plan is None or key != self._plan_key or inp.t_s - self._plan_t_s >= self._pc.replan_period_s
@@ -156,7 +159,7 @@ class Planner:
             t_s=inp.t_s, status=status, kappa_cmd_1pm=sm.kappa_1pm, kappa_rate_1pmps=sm.rate_1pmps,
             kappa_accel_1pmps2=sm.accel_1pmps2, kappa_jerk_1pmps3=sm.jerk_1pmps3, kappa_raw_1pm=raw,
             kappa_target_1pm=target, target_gate_id=self._target_gate_id if passages else NO_GATE_ID,
-            passages=passages, obstacle_clearance_m=self._clearance_now_m(pose) if valid else math.nan,
+            passages=passages, obstacle_clearance_m=self._clearance_now_m(pose, obstacles) if valid else math.nan,
             plan_clearance_m=self._plan_clearance_m(), limits=limits, limit_check=check, ruckig_result=sm.result,
             gates_passed=self._memory.gates_passed)
 
@@ -195,9 +198,9 @@ class Planner:
             self._speed_rate_mps2 += alpha * (rate - self._speed_rate_mps2)
         self._last_speed = (t_s, speed_mps)
 
-    def _clearance_now_m(self, pose: Pose2D) -> float:
+    def _clearance_now_m(self, pose: Pose2D, obstacles: list[Disc]) -> float:
         best = math.inf
-        for d in self._memory.obstacles():
+        for d in obstacles:
             c = math.hypot(pose.x_m - d.center_w_m[0], pose.y_m - d.center_w_m[1]) - d.radius_m - self._half_width_m
             best = min(best, c)
         return best

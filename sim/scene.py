@@ -7,7 +7,9 @@ obstacles (rocks and trees), optional red/blue skier-like distractors, and a vis
 robot posed from the dynamics. ``render`` draws the 320x240 view of the camera on top of the
 trunk, pitched down, and returns RGB, metric depth and a segmentation mask whose ids map to
 labelled objects. Only the terrain tiles the camera can see are drawn (the rest are made
-transparent, which TinyRenderer skips).
+transparent, which TinyRenderer skips); tiles beyond ``sim.render_lod_m`` are drawn from every 2nd
+grid node, beyond twice that from every 4th (still the physics grid's nodes, at their heights: a
+1 m cell there is smaller than a pixel, and TinyRenderer pays per triangle as well as per pixel).
 
 Camera convention (shared with perception): the optical frame is OpenCV's (x right, y down,
 z forward); pixel centres are integers, u = fx X/Z + cx with the principal point of
@@ -41,6 +43,8 @@ PANEL_THICKNESS_M = 0.01
 
 GATE_RGBA = {"red": (0.85, 0.10, 0.10, 1.0), "blue": (0.10, 0.20, 0.85, 1.0)}
 SNOW_RGBA = (0.93, 0.95, 1.0, 1.0)
+HIDDEN_SNOW_RGBA = (0.93, 0.95, 1.0, 0.0)  # zero alpha: TinyRenderer skips the object
+LOD_STRIDES = (1, 2, 4)  # grid nodes kept per terrain level of detail
 ROCK_RGBA = (0.35, 0.30, 0.25, 1.0)
 TREE_RGBA = (0.10, 0.35, 0.12, 1.0)
 DARK_RGBA = (0.15, 0.15, 0.18, 1.0)
@@ -131,15 +135,19 @@ class Scene:
         self.cid = pb.connect(pb.DIRECT)
         cid = self.cid
         self.labels: dict[int, Label] = {}
-        # terrain tiles
-        self.tiles: list[tuple[int, tuple[float, float, float, float]]] = []
-        for verts, tris, bounds in terrain.mesh_tiles(config.sim.render_tile_m):
-            vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
-                                      rgbaColor=SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid)
-            body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
-            self.tiles.append((body, bounds))
-            self.labels[body] = Label(LabelKind.TERRAIN, -1)
-        self._tile_visible = [True] * len(self.tiles)
+        # terrain tiles, one body per level of detail (every 1st, 2nd, 4th grid node), all hidden until culled
+        levels = [terrain.mesh_tiles(config.sim.render_tile_m, stride) for stride in LOD_STRIDES]
+        self.tiles: list[tuple[tuple[int, ...], tuple[float, float, float, float]]] = []
+        for same_tile in zip(*levels):
+            bodies = []
+            for verts, tris, _ in same_tile:
+                vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
+                                          rgbaColor=HIDDEN_SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid)
+                body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
+                self.labels[body] = Label(LabelKind.TERRAIN, -1)
+                bodies.append(body)
+            self.tiles.append((tuple(bodies), same_tile[0][2]))
+        self._tile_level = [-1] * len(self.tiles)  # drawn level of detail per tile, -1: hidden
         # gates
         self.pole_bases = gate_pole_bases(course, terrain)
         pole_vs = {c: pb.createVisualShape(pb.GEOM_CYLINDER, radius=POLE_RADIUS_M, length=POLE_HEIGHT_M,
@@ -232,7 +240,8 @@ class Scene:
         # the rolled camera sees at most its diagonal half-angle sideways
         diag = math.atan(math.hypot(cam.width_px, cam.height_px) / 2.0 / cam.fx_px)
         half = diag + math.radians(5.0)
-        for k, (body, (x0, x1, y0, y1)) in enumerate(self.tiles):
+        lod_m = self.config.sim.render_lod_m
+        for k, (bodies, (x0, x1, y0, y1)) in enumerate(self.tiles):
             cx = min(max(eye[0], x0), x1)
             cy = min(max(eye[1], y0), y1)
             near = math.hypot(cx - eye[0], cy - eye[1])
@@ -250,13 +259,25 @@ class Scene:
                               for px, py in ((x0, y0), (x0, y1), (x1, y0), (x1, y1))]
                     angles = [(a + math.pi) % (2 * math.pi) - math.pi for a in angles]
                     visible = min(angles) < 0.0 < max(angles) and max(angles) - min(angles) < math.pi
-            if visible != self._tile_visible[k]:
-                rgba = SNOW_RGBA if visible else (SNOW_RGBA[0], SNOW_RGBA[1], SNOW_RGBA[2], 0.0)
-                pb.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=self.cid)
-                self._tile_visible[k] = visible
+            level = -1
+            if visible:
+                level = 0
+                while lod_m > 0.0 and level + 1 < len(bodies) and near >= lod_m * 2**level:
+                    level += 1
+            drawn = self._tile_level[k]
+            if level != drawn:
+                if drawn >= 0:
+                    pb.changeVisualShape(bodies[drawn], -1, rgbaColor=HIDDEN_SNOW_RGBA, physicsClientId=self.cid)
+                if level >= 0:
+                    pb.changeVisualShape(bodies[level], -1, rgbaColor=SNOW_RGBA, physicsClientId=self.cid)
+                self._tile_level[k] = level
 
     def visible_tiles(self) -> int:
-        return sum(self._tile_visible)
+        return sum(level >= 0 for level in self._tile_level)
+
+    def tile_levels(self) -> list[int]:
+        """The level of detail each terrain tile was last drawn at (index into ``LOD_STRIDES``; -1: hidden)."""
+        return list(self._tile_level)
 
     def render(self, pose: CameraPose) -> Image:
         cam = self.config.camera

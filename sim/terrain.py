@@ -170,29 +170,33 @@ class Terrain:
                           phi_rad=phi, normal_curvature_1pm=kn)
 
     # ---- the render mesh ----------------------------------------------------------------
-    def mesh_tiles(self, tile_m: float) -> list[tuple[FloatArray, NDArray[np.int32],
-                                                     tuple[float, float, float, float]]]:
+    def mesh_tiles(self, tile_m: float, stride: int = 1) -> list[tuple[FloatArray, NDArray[np.int32],
+                                                                     tuple[float, float, float, float]]]:
         """The grid cut into square tiles (vertices, triangle indices, bounds x0, x1, y0, y1).
 
-        The vertices are the grid nodes themselves: the rendered snow is the physics surface.
+        The vertices are the grid nodes themselves: the rendered snow is the physics surface. With
+        ``stride`` k > 1 a tile keeps every k-th node (and its last row and column, so neighbouring
+        tiles meet at shared nodes): the level of detail for distant tiles, where a 1 m cell is
+        smaller than a pixel.
         """
         step = max(1, round(tile_m / self.dx))
         stepy = max(1, round(tile_m / self.dy))
         tiles = []
         for i0 in range(0, len(self.xs) - 1, step):
             i1 = min(i0 + step, len(self.xs) - 1)
+            ii = np.unique(np.append(np.arange(i0, i1, stride), i1))
             for j0 in range(0, len(self.ys) - 1, stepy):
                 j1 = min(j0 + stepy, len(self.ys) - 1)
-                xs = self.xs[i0:i1 + 1]
-                ys = self.ys[j0:j1 + 1]
-                X, Y = np.meshgrid(xs, ys, indexing="ij")
-                Z = self.heights[i0:i1 + 1, j0:j1 + 1]
+                jj = np.unique(np.append(np.arange(j0, j1, stride), j1))
+                X, Y = np.meshgrid(self.xs[ii], self.ys[jj], indexing="ij")
+                Z = self.heights[np.ix_(ii, jj)]
                 verts = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
-                nx, ny = len(xs), len(ys)
+                nx, ny = len(ii), len(jj)
                 a, b = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
                 v00 = (a * ny + b).ravel()
                 v10 = v00 + ny
                 # counter-clockwise seen from above (normals up)
                 tris = np.stack([v00, v10, v00 + 1, v00 + 1, v10, v10 + 1], axis=-1).ravel().astype(np.int32)
-                tiles.append((verts, tris, (float(xs[0]), float(xs[-1]), float(ys[0]), float(ys[-1]))))
+                tiles.append((verts, tris, (float(self.xs[i0]), float(self.xs[i1]), float(self.ys[j0]),
+                                            float(self.ys[j1]))))
         return tiles

@@ -8,7 +8,7 @@ import math
 import numpy as np
 from simtools import plain_course
 
-from autoski.config import Config
+from autoski.config import Config, replace_path
 from sim.course import Gate
 from sim.messages import JointCommand
 from sim.scene import LabelKind
@@ -84,3 +84,32 @@ def test_frame_rate_and_size() -> None:
     # the lower half is snow (bright), the camera looks down the slope
     lower = got[-1].rgb[cfg.camera.height_px // 2:].astype(float)
     assert lower.mean() > 150.0
+
+
+def test_distant_terrain_detail_is_coarser_and_changes_almost_no_pixel() -> None:
+    """The terrain's level of detail (``sim.render_lod_m``): far tiles are drawn from fewer grid nodes,
+    near ones from all; the frame differs from the full-detail one in a few horizon pixels only."""
+    gates = (Gate(x_m=20.0, y_m=1.0, width_m=4.0, color="red"), Gate(x_m=34.0, y_m=-1.5, width_m=4.0, color="blue"))
+    course = plain_course(angle_deg=6.0, speed_mps=4.0, gates=gates, length_m=80.0)
+    frames = {}
+    for lod in (0.0, 15.0):
+        cfg = replace_path(Config(), "sim.render_lod_m", lod)
+        sim = Simulator()
+        res = sim.reset(course, cfg, seed=0, render=True)
+        frame = res.observation.frame
+        scene = sim.scene
+        assert frame is not None and scene is not None
+        levels = scene.tile_levels()
+        eye = frame.position_w
+        for (_, (x0, x1, y0, y1)), level in zip(scene.tiles, levels):
+            if level < 0:
+                continue
+            near = math.hypot(min(max(eye[0], x0), x1) - eye[0], min(max(eye[1], y0), y1) - eye[1])
+            expected = 0 if lod == 0.0 or near < lod else (1 if near < 2 * lod else 2)
+            assert level == expected, ((x0, x1, y0, y1), near, level)
+        if lod > 0.0:
+            assert {1, 2} <= set(levels)
+        frames[lod] = frame.rgb.astype(int)
+        sim.close()
+    diff = np.abs(frames[0.0] - frames[15.0]).max(axis=2)
+    assert (diff > 10).mean() < 0.002

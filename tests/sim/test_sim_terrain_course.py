@@ -77,6 +77,33 @@ def test_mesh_tiles_are_the_grid() -> None:
     assert (np.cross(b - a, c - a)[:, 2] > 0).all()
 
 
+@pytest.mark.parametrize("stride", [2, 4])
+def test_coarse_mesh_tiles_keep_grid_nodes_and_meet_their_neighbours(stride: int) -> None:
+    t = Terrain(spec(bump_amplitude_m=0.03), cell_m=1.0, seed=1)
+    fine = t.mesh_tiles(10.0)
+    coarse = t.mesh_tiles(10.0, stride)
+    assert [b for _, _, b in coarse] == [b for _, _, b in fine]
+    grid = {(round(x, 9), round(y, 9)) for x in t.xs for y in t.ys}
+    for (verts, tris, (x0, x1, y0, y1)), (_, ftris, _) in zip(coarse, fine):
+        # a subset of the grid nodes at their heights, every node of the tile's corners kept
+        assert {(round(x, 9), round(y, 9)) for x, y, _ in verts} <= grid
+        assert np.allclose(t.height(verts[:, 0], verts[:, 1]), verts[:, 2], atol=1e-12)
+        for corner in ((x0, y0), (x0, y1), (x1, y0), (x1, y1)):
+            assert any(np.allclose(v[:2], corner) for v in verts)
+        # the same area, covered by fewer triangles, all facing up
+        a, b, c = verts[tris[0::3]], verts[tris[1::3]], verts[tris[2::3]]
+        cross = np.cross(b - a, c - a)
+        assert (cross[:, 2] > 0).all()
+        assert np.isclose(0.5 * cross[:, 2].sum(), (x1 - x0) * (y1 - y0))
+        assert len(tris) < len(ftris)
+    # neighbours along x share their edge nodes: no gap between a coarse tile and the next one
+    (va, _, ba), (vb, _, bb) = coarse[0], next(tile for tile in coarse if tile[2][0] == coarse[0][2][1]
+                                               and tile[2][2] == coarse[0][2][2])
+    edge_a = {round(y, 9) for x, y, _ in va if np.isclose(x, ba[1])}
+    edge_b = {round(y, 9) for x, y, _ in vb if np.isclose(x, bb[0])}
+    assert edge_a == edge_b
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_generated_courses_are_skiable(seed: int) -> None:
     course = generate_course(seed, GeneratorSpec(obstacles=seed % 3))
