@@ -581,6 +581,10 @@ class PlannerConfig:
                                          "int kappa^2 dx")
     lookahead_gates: int = fld(2, lo=1, hi=5, doc="upcoming gates the line is planned through")
     horizon_extension_m: float = fld(6.0, lo=0.0, hi=50.0, unit="m", doc="line planned past the last gate")
+    expected_gate_weight: float = fld(0.1, lo=0.0, hi=1.0,
+                                      doc="past the last gate in view the next is expected one gate spacing on, "
+                                          "at the y of the gate before (a slalom alternates): its passage point "
+                                          "pulls the line with this fraction of passage_weight_1pm3 (0: off)")
     end_heading_weight_1pm: float = fld(0.0, lo=0.0, hi=1.0e4, unit="1/m",
                                         doc="cost of the line's slope^2 at its end (past the last gate in view), "
                                             "against int kappa^2 dx: the line leaves that gate turning back")

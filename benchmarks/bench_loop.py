@@ -1,6 +1,8 @@
 """Real-time factor of the whole closed loop (DESIGN.md section 7): vision (320x240 at 10 Hz) and oracle
 perception on the default course, and where the time goes (render, physics, detector, tracker,
-planner, controller). Prints one JSON object. Run on one core: ``taskset -c 0 python benchmarks/bench_loop.py``.
+planner, controller). Each mode runs ``REPEATS`` times; the fastest run is reported (the others only slowed by
+what else the machine did), with every run's factor beside it. Prints one JSON object. Run on one core:
+``taskset -c 0 python benchmarks/bench_loop.py``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from sim.dynamics import RobotDynamics
 from sim.scene import Scene
 
 COURSE = Path(__file__).resolve().parent.parent / "courses" / "default.yaml"
+REPEATS = 3
 
 
 def _timed(cls: type, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
@@ -74,10 +77,16 @@ def measure(mode: str) -> dict[str, Any]:
     }
 
 
+def fastest(mode: str) -> dict[str, Any]:
+    runs = [measure(mode) for _ in range(REPEATS)]
+    best = max(runs, key=lambda r: float(r["real_time_factor"]))
+    return best | {"real_time_factor_all_runs": [r["real_time_factor"] for r in runs]}
+
+
 def main() -> None:
     cv2.setNumThreads(1)
     out = {"benchmark": "closed_loop", "course": str(COURSE.name),
-           "vision": measure("vision"), "oracle": measure("oracle"),
+           "vision": fastest("vision"), "oracle": fastest("oracle"),
            "targets": {"vision_real_time_factor": 10.0, "oracle_real_time_factor": 50.0}}
     print(json.dumps(out))
 

@@ -10,7 +10,9 @@ start's heading and curvature continue the skier's. The free offsets minimise
 
 subject to bounds on single nodes (a box-constrained QP, planning/boxqp.py):
 - a gate window: both nodes bracketing the gate's x lie in [lo, hi], so the line crosses the gate line
-  inside the window (planning/passages.py: at least ``window_margin_m`` inside either pole);
+  inside the window (planning/passages.py: at least ``window_margin_m`` inside either pole); the window of
+  the gate expected after the last one in view bounds nothing, its passage term is weighted by
+  ``expected_gate_weight``;
 - an obstacle's keep-out disc (radius R grown by the robot's half-width and a margin), passed on a chosen
   side: the nodes over the disc lie outside a slightly inflated disc (radius R' = h/4 + sqrt(h^2/16 + R^2))
   on that side of its centre line, the nodes a step beyond it on that side, which keeps every segment of
@@ -95,12 +97,14 @@ class LineSettings:
     min_window_margin_m: float
     end_heading_weight_1pm: float = 0.0
     commit_tolerance_m: float = 0.0
+    expected_gate_weight: float = 0.0
 
     @staticmethod
     def from_config(pc: PlannerConfig) -> LineSettings:
         return LineSettings(pc.grid_step_m, pc.curvature_rate_weight_m2, pc.max_slope_deg, pc.max_obstacles,
                             pc.side_hysteresis, pc.curvature_excess_weight, pc.max_horizon_m, pc.passage_weight_1pm3,
-                            pc.min_window_margin_m, pc.end_heading_weight_1pm, pc.side_commit_tolerance_m)
+                            pc.min_window_margin_m, pc.end_heading_weight_1pm, pc.side_commit_tolerance_m,
+                            pc.expected_gate_weight)
 
 
 @dataclass(frozen=True)
@@ -251,7 +255,6 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
     const = 0.0
     lo = np.full(n, -BIG_M)
     hi = np.full(n, BIG_M)
-    wgt = settings.passage_weight_1pm3
     window_nodes: dict[int, list[int]] = {}
     for w in windows:
         u = (w.x_m - float(xs[0])) / h
@@ -259,10 +262,14 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
         if j + 1 >= n or j < FIXED_NODES - 1:
             continue  # at or behind the start: nothing left to plan for this gate
         nodes = [k for k in (j, j + 1) if k >= FIXED_NODES]
-        for k in nodes:
-            lo[k] = max(lo[k], w.lo_y_m)
-            hi[k] = min(hi[k], w.hi_y_m)
-        window_nodes[w.gate_id] = nodes
+        wgt = settings.passage_weight_1pm3
+        if w.expected:  # the gate after the last one in view: a pull toward its passage point, no bound
+            wgt *= settings.expected_gate_weight
+        else:
+            for k in nodes:
+                lo[k] = max(lo[k], w.lo_y_m)
+                hi[k] = min(hi[k], w.hi_y_m)
+            window_nodes[w.gate_id] = nodes
         f = u - j
         a0, a1 = 1.0 - f, f  # the crossing's interpolation weights on nodes j, j + 1
         P[j, j] += wgt * (a0 * a0)
@@ -326,8 +333,8 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     relevant = [d for d in keepouts
                 if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
     disc_data = {d.obstacle_id: _disc_bounds(xs, h, d) for d in relevant}
-    # a side chosen before is sticky only up to the last gate in view (beyond it the line is a guess: the next
-    # gate may call for the other side)
+    # a side chosen before is sticky only up to the last gate in view, or the gate expected after it (beyond
+    # that the line is a guess: the gate after may call for the other side)
     committed_x = windows[-1].x_m if windows else -math.inf
     sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
     no_disc = np.zeros(xs.shape[0], dtype=bool)  # nodes bounded by a disc, before any is (never written)

@@ -110,6 +110,16 @@ class CourseMemory:
         return [d for _, (d, _) in sorted(self._obstacles.items())]
 
     @property
+    def last_passed_w_m(self) -> Vec2 | None:
+        """Centre of the last gate passed (None before the first)."""
+        return self._last_passed.center_w_m if self._last_passed is not None else None
+
+    @property
+    def start_w_m(self) -> Vec2 | None:
+        """Where the run started (the first pose seen)."""
+        return self._start_w_m
+
+    @property
     def previous_reference_w_m(self) -> Vec2 | None:
         """The neighbour before the next gate: the last gate passed, else the start position."""
         if self._last_passed is not None:

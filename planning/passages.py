@@ -5,13 +5,22 @@ one nearer the line joining the neighbouring gates (or, at the first and last ga
 neighbour there is: the start position before the first gate, the previous gate after the last). The
 passage point lies ``margin`` inside the turning pole on the gate line; the line may cross anywhere in the
 window from the passage point to ``margin`` inside the other pole. Pure geometry, no state.
+
+Past the last gate in view a slalom goes on across the fall line: ``expected_gate`` places the next gate
+one gate spacing further, at the y of the gate before the last (gates alternate sides; before the first
+gate, mirrored about the start). Its window is
+marked ``expected``: the line planner pulls the line toward its passage point with a small weight and
+bounds nothing there (a line that heads for where the next gate will be passes an obstacle on the side
+toward it, before that gate is seen).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from perception.messages import PoleSide, Vec2
+
+EXPECTED_GATE_ID = -2  # the id of ``expected_gate``'s gate (tracked gates have ids >= 0)
 
 
 @dataclass(frozen=True)
@@ -34,6 +43,7 @@ class PassageWindow:
     passage_w_m: Vec2
     lo_y_m: float
     hi_y_m: float
+    expected: bool = False  # an expected gate (``expected_gate``), not a seen one: a pull, no bound
 
 
 def reference_y_m(x_m: float, previous_w_m: Vec2 | None, next_w_m: Vec2 | None) -> float | None:
@@ -80,13 +90,40 @@ def passage_window(gate: GateGeometry, previous_w_m: Vec2 | None, next_w_m: Vec2
     return PassageWindow(gate.gate_id, gx, side, pole, point, lo, hi)
 
 
+def expected_gate(gates: list[GateGeometry], previous_gate_w_m: Vec2 | None, start_w_m: Vec2 | None,
+                  min_spacing_m: float) -> GateGeometry | None:
+    """The gate after the last of ``gates`` (in course order), as wide as the last, one spacing (along W x)
+    past it: at the y of the gate before it (the one before in ``gates``, else ``previous_gate_w_m``, the last
+    gate passed), or, with no gate before it, mirrored about the start's y (gates alternate about the
+    course axis). None without that neighbour at least ``min_spacing_m`` before the last along W x."""
+    if not gates:
+        return None
+    last = gates[-1].center_w_m
+    before = gates[-2].center_w_m if len(gates) >= 2 else previous_gate_w_m
+    if before is not None:
+        y = before[1]
+    elif start_w_m is not None:
+        before = start_w_m
+        y = 2.0 * start_w_m[1] - last[1]
+    else:
+        return None
+    if last[0] - before[0] < min_spacing_m:
+        return None
+    return GateGeometry(EXPECTED_GATE_ID, (2.0 * last[0] - before[0], y), gates[-1].width_m)
+
+
 def passage_windows(gates: list[GateGeometry], previous_w_m: Vec2 | None, passage_margin_m: float,
-                    window_margin_m: float, count: int) -> list[PassageWindow]:
-    """Windows of the first ``count`` of ``gates`` (in course order), each from its neighbours."""
+                    window_margin_m: float, count: int, expected: GateGeometry | None = None) -> list[PassageWindow]:
+    """Windows of the first ``count`` of ``gates`` (in course order), each from its neighbours; then, if given and
+    ``gates`` has no more than ``count``, the window of the ``expected`` gate (marked ``expected``)."""
     out: list[PassageWindow] = []
     prev = previous_w_m
-    for i, gate in enumerate(gates[:count]):
-        nxt = gates[i + 1].center_w_m if i + 1 < len(gates) else None
+    shown = gates[:count]
+    follow = expected if expected is not None and len(gates) <= count else None
+    for i, gate in enumerate(shown):
+        nxt = gates[i + 1].center_w_m if i + 1 < len(gates) else (follow.center_w_m if follow else None)
         out.append(passage_window(gate, prev, nxt, passage_margin_m, window_margin_m))
         prev = gate.center_w_m
+    if follow is not None:
+        out.append(replace(passage_window(follow, prev, None, passage_margin_m, window_margin_m), expected=True))
     return out

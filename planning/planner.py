@@ -6,7 +6,8 @@ turn into edging. Each ``step``:
 
 1. remembers the confirmed gates and the obstacles (planning/memory.py) and which gates are behind;
 2. picks the next ``lookahead_gates`` gates and their passage windows on the correct side of the turning
-   pole (planning/passages.py);
+   pole (planning/passages.py), and, when no gate beyond them is known, the gate expected next (across the
+   fall line, one spacing on: a slalom alternates), which pulls the line with ``expected_gate_weight``;
 3. predicts the pose ``tracking.preview_time_s`` ahead with a first-order model of the curvature lag
    (planning/tracking.py) and, every ``replan_period_s`` (at once when the gates or obstacles ahead
    change), plans from there the smoothest line through those windows around the grown keep-out discs,
@@ -36,7 +37,7 @@ from planning.messages import (
     PlannerOutput,
     PlannerStatus,
 )
-from planning.passages import PassageWindow, passage_windows
+from planning.passages import PassageWindow, expected_gate, passage_windows
 from planning.smoothing import CurvatureSmoother
 from planning.tracking import CurvatureResponse, PathTracker
 
@@ -135,9 +136,13 @@ class Planner:
                 plan = self._plan
                 if (plan is None or key != self._plan_key or inp.t_s - self._plan_t_s >= self._pc.replan_period_s
                         or predicted.x_m >= plan.x_end_m):
-                    windows = passage_windows(upcoming, self._memory.previous_reference_w_m,
-                                              self._pc.passage_margin_m, self._pc.window_margin_m,
-                                              self._pc.lookahead_gates)
+                    previous = self._memory.previous_reference_w_m
+                    memory = self._memory
+                    expected = (expected_gate(upcoming, memory.last_passed_w_m, memory.start_w_m,
+                                              self._pc.duplicate_gate_m)
+                                if self._pc.expected_gate_weight > 0.0 else None)
+                    windows = passage_windows(upcoming, previous, self._pc.passage_margin_m,
+                                              self._pc.window_margin_m, self._pc.lookahead_gates, expected)
                     self._replan(inp.t_s, predicted, speed, kappa_pred, windows, obstacles)
                     self._plan_key = key
                 plan = self._plan
@@ -186,9 +191,10 @@ class Planner:
         self._plan = line
         self._plan_t_s = t_s
         self._keepouts = tuple(keepouts)
-        self._target_gate_id = next((w.gate_id for w in windows if w.gate_id != line.dropped_gate_id), NO_GATE_ID)
+        seen = [w for w in windows if not w.expected]
+        self._target_gate_id = next((w.gate_id for w in seen if w.gate_id != line.dropped_gate_id), NO_GATE_ID)
         self._passages = tuple(Passage(w.gate_id, w.turning_pole, w.pole_w_m, w.passage_w_m, (w.lo_y_m, w.hi_y_m),
-                                       (w.x_m, line.y_at(w.x_m))) for w in windows)
+                                       (w.x_m, line.y_at(w.x_m))) for w in seen)
 
     def _update_speed_rate(self, t_s: float, speed_mps: float) -> None:
         if self._last_speed is not None and t_s > self._last_speed[0]:

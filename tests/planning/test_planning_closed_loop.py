@@ -14,6 +14,7 @@ from __future__ import annotations
 import pytest
 from planning_loop import LoopResult, run_course
 
+from autoski.config import Config, replace_path
 from sim.course import GeneratorSpec, generate_course
 
 SEEDS = range(30)
@@ -62,3 +63,24 @@ def test_robust_to_the_lag_and_to_noise(dead_time_s: float, tau_s: float, odomet
               f"seeds 0-9: least gate margin {gate:.3f} m, least obstacle distance "
               f"{obstacle:.3f} m")
     assert not bad, bad
+
+
+def test_the_gate_expected_next_makes_up_for_a_short_view(capsys: pytest.CaptureFixture[str]) -> None:
+    """Gates and obstacles seen only 16 m ahead (a gate 2.7 s away at 6 m/s, as when the camera confirms a gate
+    late behind an obstacle): the line past the last gate in view heads for where the next gate will be, so
+    an obstacle before it is passed on its side. Without that pull the line goes on straight past the last gate
+    and the next one is often out of reach when it is seen."""
+    seeds = range(100, 120)
+    rates = {}
+    for weight in (0.0, Config().planner.expected_gate_weight):
+        cfg = replace_path(Config(), "planner.expected_gate_weight", weight)
+        results = {s: run_course(generate_course(s, GeneratorSpec(obstacles=s % 3)), cfg, range_m=16.0)
+                   for s in seeds}
+        passed = sum(r.gates_passed for r in results.values())
+        total = sum(r.gates_total for r in results.values())
+        assert sum(r.collisions for r in results.values()) == 0
+        rates[weight] = passed / total
+    with capsys.disabled():
+        print(f"\n[planning closed loop] 16 m view, seeds 100-119: gates passed {rates}")
+    assert rates[Config().planner.expected_gate_weight] >= 0.98
+    assert rates[0.0] < rates[Config().planner.expected_gate_weight] - 0.1

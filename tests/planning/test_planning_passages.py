@@ -9,7 +9,14 @@ from __future__ import annotations
 import pytest
 
 from perception.messages import PoleSide
-from planning.passages import GateGeometry, passage_window, passage_windows, reference_y_m
+from planning.passages import (
+    EXPECTED_GATE_ID,
+    GateGeometry,
+    expected_gate,
+    passage_window,
+    passage_windows,
+    reference_y_m,
+)
 
 W = 4.0
 PM = 0.7  # passage margin
@@ -78,3 +85,35 @@ def test_windows_of_a_slalom_alternate() -> None:
         assert right < w.passage_w_m[1] < left
         assert min(abs(w.passage_w_m[1] - left), abs(w.passage_w_m[1] - right)) == pytest.approx(PM)
         assert w.lo_y_m <= w.passage_w_m[1] <= w.hi_y_m
+
+
+def test_the_gate_expected_next_alternates_one_spacing_on() -> None:
+    gates = [gate(3, 40.0, -1.5), gate(4, 55.0, 1.7)]
+    nxt = expected_gate(gates, (25.0, 1.9), (5.0, 0.0), min_spacing_m=2.0)
+    assert nxt is not None
+    assert nxt.gate_id == EXPECTED_GATE_ID
+    assert nxt.center_w_m == pytest.approx((70.0, -1.5))  # 55 + (55 - 40), at the y of the gate before
+    assert nxt.width_m == pytest.approx(4.0)
+    # one gate in view: the gate passed before it sets the spacing and the side
+    after = expected_gate([gate(4, 55.0, 1.7)], (40.0, -1.5), (5.0, 0.0), 2.0)
+    assert after is not None and after.center_w_m == pytest.approx((70.0, -1.5))
+    # the first gate: mirrored about the start's y, one start-to-gate distance on
+    first = expected_gate([gate(0, 22.0, 1.8)], None, (5.0, 0.2), 2.0)
+    assert first is not None and first.center_w_m == pytest.approx((39.0, -1.4))
+    # nothing before the gate, or a neighbour closer along W x than the least spacing: nothing is expected
+    assert expected_gate([gate(0, 22.0, 1.8)], None, None, 2.0) is None
+    assert expected_gate([gate(0, 22.0, 1.8)], (21.0, 0.0), None, 2.0) is None
+    assert expected_gate([], (5.0, 0.0), None, 2.0) is None
+
+
+def test_the_expected_window_follows_the_seen_ones_and_changes_none_of_them() -> None:
+    gates = [gate(i, 22.0 + 15.0 * i, (1.8 if i % 2 == 0 else -1.8)) for i in range(2)]
+    nxt = expected_gate(gates, None, (5.0, 0.0), 2.0)
+    plain = passage_windows(gates, (5.0, 0.0), PM, WM, 2)
+    with_next = passage_windows(gates, (5.0, 0.0), PM, WM, 2, nxt)
+    assert with_next[:2] == plain  # the last seen gate's neighbour line keeps its side
+    assert len(with_next) == 3 and with_next[2].expected and not any(w.expected for w in plain)
+    assert with_next[2].turning_pole is PoleSide.RIGHT  # expected on the left (y = 1.8): turned around its right pole
+    # more gates known than planned through: the next one is known, nothing is expected
+    three = [*gates, gate(2, 52.0, 1.8)]
+    assert not any(w.expected for w in passage_windows(three, (5.0, 0.0), PM, WM, 2, nxt))
