@@ -145,25 +145,9 @@ def _minimax_lean(es: list[float], ks: list[float]) -> float:
     Linear in q (the trunk's static share, to first order: 4.5 % short at 30 deg); the optimum is a root
     -e_i / k_i or a crossing e_i + k_i q = -(e_j + k_j q) of the highest and the lowest line.
     """
-    n = len(es)
-    if n == 2:  # the usual case (no 5 deg crossing on the way), unrolled: the same candidates in the same order
-        e0, e1 = es
-        k0, k1 = ks
-        best_q = 0.0
-        best = math.inf
-        for q in (-e0 / k0, -(e0 + e1) / (k0 + k1), -e1 / k1):
-            worst = 0.0
-            x = abs(e0 + k0 * q)
-            if x > worst:
-                worst = x
-            x = abs(e1 + k1 * q)
-            if x > worst:
-                worst = x
-            if worst < best - 1e-12:
-                best, best_q = worst, q
-        return best_q
     best_q = 0.0
     best = math.inf
+    n = len(es)
     for i in range(n):
         cands = [-es[i] / ks[i]]
         for j in range(i + 1, n):
