@@ -227,3 +227,31 @@ def test_gate_out_of_reach_is_given_up_for_the_next() -> None:
     alone = plan(LineStart(26.0, 0.0, 0.0, 0.0), ws[:1], [], speed=6.0)
     assert alone.dropped_gate_id == -1 and 0 in alone.unreachable_gate_ids
     assert alone.y_at(30.0) >= 0.5 * BOUNDS.at_speed(6.0).target_bound_1pm * 4.0**2 - 1e-9
+
+
+def test_the_expected_gate_pulls_the_line_and_bounds_nothing() -> None:
+    """One gate in view and the gate expected after it (planning/passages.py, ``expected``): the line past the seen
+    gate bends toward the expected passage point and is not held inside the expected window, which a seen gate's
+    window would do."""
+    g0 = GateGeometry(0, (30.0, -1.8), 4.0)
+    nxt = GateGeometry(-2, (45.0, 1.8), 4.0)
+    start = LineStart(18.0, 0.0, 0.0, 0.0)
+    seen_only = passage_windows([g0], (15.0, 1.8), PC.passage_margin_m, PC.window_margin_m, 1)
+    w0, expected = passage_windows([g0], (15.0, 1.8), PC.passage_margin_m, PC.window_margin_m, 1, nxt)
+    assert expected.expected and expected.lo_y_m <= expected.passage_w_m[1] <= expected.hi_y_m
+    # a window that leaves the passage point out: held to it only when it is a seen gate's
+    narrow = replace(expected, lo_y_m=expected.passage_w_m[1] + 1.0)
+    x_end = nxt.center_w_m[0] + PC.horizon_extension_m
+
+    def line_for(windows: list[PassageWindow]) -> PlannedLine:
+        return plan_line(start, windows, [], x_end, SETTINGS, BOUNDS.along_line(start.x_m, 4.0, 0.0,
+                         PC.line_bound_fraction), BOUNDS.at_speed(4.0).target_bound_1pm)
+
+    plain, pulled = line_for(seen_only), line_for([w0, expected])
+    free, held = line_for([w0, narrow]), line_for([w0, replace(narrow, expected=False)])
+    x, target = nxt.center_w_m[0], expected.passage_w_m[1]
+    assert abs(pulled.y_at(x) - target) < 0.5 * abs(plain.y_at(x) - target)  # toward the expected passage point
+    assert free.y_at(x) == pytest.approx(pulled.y_at(x), abs=1e-9)  # the expected window's bounds count for nothing
+    assert held.y_at(x) >= narrow.lo_y_m - 1e-9  # a seen gate's window holds the line in
+    for line in (plain, pulled, free):  # the seen gate's crossing stays inside its window
+        assert w0.lo_y_m - 1e-9 <= line.y_at(w0.x_m) <= w0.hi_y_m + 1e-9
