@@ -136,12 +136,11 @@ class Planner:
                 plan = self._plan
                 if (plan is None or key != self._plan_key or inp.t_s - self._plan_t_s >= self._pc.replan_period_s
                         or predicted.x_m >= plan.x_end_m):
-                    previous = self._memory.previous_reference_w_m
                     memory = self._memory
                     expected = (expected_gate(upcoming, memory.last_passed_w_m, memory.start_w_m,
                                               self._pc.duplicate_gate_m)
                                 if self._pc.expected_gate_weight > 0.0 else None)
-                    windows = passage_windows(upcoming, previous, self._pc.passage_margin_m,
+                    windows = passage_windows(upcoming, memory.previous_reference_w_m, self._pc.passage_margin_m,
                                               self._pc.window_margin_m, self._pc.lookahead_gates, expected)
                     self._replan(inp.t_s, predicted, speed, kappa_pred, windows, obstacles)
                     self._plan_key = key
