@@ -178,7 +178,7 @@ class TrackReplay:
     def __init__(self, rows: list[TraceRow]) -> None:
         self.reference = ReferenceTrack.from_rows(rows)
         self._controller: StabilityController | None = None
-        self._preview_s = 3.0
+        self._preview_s = math.nan  # run.replay_preview_s, set by reset
 
     def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
         self._controller = StabilityController(config)

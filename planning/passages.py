@@ -8,10 +8,9 @@ window from the passage point to ``margin`` inside the other pole. Pure geometry
 
 Past the last gate in view a slalom goes on across the fall line: ``expected_gate`` places the next gate
 one gate spacing further, at the y of the gate before the last (gates alternate sides; before the first
-gate, mirrored about the start). Its window is
-marked ``expected``: the line planner pulls the line toward its passage point with a small weight and
-bounds nothing there (a line that heads for where the next gate will be passes an obstacle on the side
-toward it, before that gate is seen).
+gate, mirrored about the start). Its window is marked ``expected``: the line planner pulls the line toward
+its passage point with a small weight and bounds nothing there (a line that heads for where the next gate
+will be passes an obstacle on the side toward it, before that gate is seen).
 """
 
 from __future__ import annotations
