@@ -24,10 +24,12 @@ subject to bounds on single nodes (a box-constrained QP, planning/boxqp.py):
   widened to ``min_window_margin_m``, then the gate is given up for the next one (``dropped_gate_id``); a
   relaxed disc is reported (``LineStatus.OBSTACLE_TOO_CLOSE``, the line passes as far as it can).
 
-Obstacle method: a lattice over the discrete choice, a line per combination of sides of the obstacles that
-the unobstructed line would hit (nearest ``max_obstacles``), each the exact QP optimum for its sides, scored
-by J, the curvature beyond the bound expected at the speed the skier will have there, and a hysteresis
-against switching side from the previous plan; the cheapest line that clears every disc wins. Unlike a
+Obstacle method: a lattice over the discrete choice, a line per combination of sides of the obstacles whose
+node bounds the unobstructed line would break on both sides (nearest ``max_obstacles``; the bounds, not the
+disc itself, so that the line gives way continuously as a disc closes in instead of jumping by R' - R when it
+first touches it), each the exact QP optimum for its sides, scored by J, the curvature beyond the bound
+expected at the speed the skier will have there, and a hysteresis against switching side from the previous
+plan; the cheapest line that clears every disc wins. Unlike a
 potential-field term (the paper's reference [7] uses one for null-space motion), no clearance depends on a
 tuned repulsive gain, there are no local minima between two discs, and the clearance of the chosen
 polyline is guaranteed by its constraints (and reported). Pure functions; the caller keeps the sides.
@@ -383,6 +385,10 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
             cost *= 1.0 + settings.side_hysteresis
         margins = {d.obstacle_id: polyline_margin_m(xs, y, d.center_w_m, d.radius_m) for d in relevant}
         hit = [k for k, m in margins.items() if m < -CLEARANCE_TOLERANCE_M]
+        # a disc without a side needs one unless the line meets one side's node bounds already: a line that
+        # clears the disc itself but not the bounds would jump by the bounds' inflation once it is given a side
+        unsided = [d.obstacle_id for d in relevant if d.obstacle_id not in sides
+                   and not _meets_a_side(y, d.center_w_m[1], *disc_data[d.obstacle_id])]
         relaxed = relax_lo | relax_hi
         unreachable = (tuple(g for g, nodes in pr.window_nodes.items() if relaxed[nodes].any()) if relaxed.any()
                        else ())
@@ -395,7 +401,7 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
                            {k: v for k, v in sides.items() if k in sticky}, cost,
                            min(margins.values()) if margins else math.inf, res.iterations, dropped_gate_id,
                            unreachable)
-        return line, [k for k in hit if k not in sides]
+        return line, unsided
 
     base, hit = solve({})
     if base is None:  # the windows alone are inconsistent (cannot happen for windows at distinct x)
@@ -446,6 +452,14 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     if best is not None:
         return best
     return fallback if fallback is not None else base
+
+
+def _meets_a_side(y: FloatArray, center_y_m: float, mask: npt.NDArray[np.bool_], half: FloatArray) -> bool:
+    """Whether the nodes ``y`` lie outside the disc's node bounds on one side of its centre line."""
+    ym = y[mask]
+    hm = half[mask]
+    tol = CLEARANCE_TOLERANCE_M
+    return bool(np.all(ym >= center_y_m + hm - tol) or np.all(ym <= center_y_m - hm + tol))
 
 
 def _preference(line: PlannedLine) -> tuple[int, float]:

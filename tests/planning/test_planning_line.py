@@ -167,6 +167,30 @@ def test_obstacle_on_the_line_bends_it_and_sides_stick() -> None:
         assert plan(start, ws, [disc], sides={5: prev}).sides[5] == prev
 
 
+def test_the_line_moves_continuously_as_a_disc_closes_in() -> None:
+    """A disc above the straight line to a gate 30 m ahead, lowered 1 cm at a time from 0.3 m clear of the line
+    to 0.1 m into it: the line gives way as smoothly as the disc comes (no step when the free line first
+    touches the disc: it is given a side as soon as its nodes enter the disc's node bounds, which are wider
+    than the disc by R' - R = 0.13 m here) and always clears it."""
+    ws = passage_windows([GateGeometry(0, (30.0, 0.0), 4.0)], (0.0, 0.0), PC.passage_margin_m,
+                         PC.window_margin_m, 1)
+    start = LineStart(0.0, 0.0, 0.0, 0.0)
+    radius = 0.6 + GROW_M
+    free = plan(start, ws, [])
+    ox = 14.0
+    at_disc = []
+    for k in range(41):
+        cy = free.y_at(ox) + radius + 0.3 - 0.01 * k
+        disc = KeepOut(3, (ox, cy), radius)
+        line = plan(start, ws, [disc])
+        assert min_distance(line, disc.center_w_m) >= radius - 1e-9
+        at_disc.append(line.y_at(ox))
+    steps = np.abs(np.diff(at_disc))
+    assert steps.max() <= 0.0101  # the line moves at most as far as the disc did
+    assert at_disc[0] == pytest.approx(free.y_at(ox), abs=1e-9)  # far enough, the free line is untouched
+    assert at_disc[-1] < free.y_at(ox) - 0.05
+
+
 def test_a_committed_side_is_kept_unless_it_cannot_clear_the_disc() -> None:
     """A disc 0.5 m above the straight line to a gate 30 m ahead: free, the line passes below it. Chosen above
     before and within the commit distance, the line keeps above (and clears it); beyond the commit distance
