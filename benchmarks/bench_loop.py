@@ -1,7 +1,9 @@
 """Real-time factor of the whole closed loop (DESIGN.md section 7): vision (320x240 at 10 Hz) and oracle
 perception on the default course, and where the time goes (render, physics, detector, tracker,
-planner, controller). Each mode runs ``REPEATS`` times; the fastest run is reported (the others only slowed by
-what else the machine did), with every run's factor beside it. Prints one JSON object. Run on one core:
+planner, controller); and the ceiling, the factor if all but pybullet's own physics step and camera
+render took no time (a target above the ceiling is out of reach on that machine, whatever the Python
+does). Each mode runs ``REPEATS`` times; the fastest run is reported (the others only slowed by what
+else the machine did), with every run's factor beside it. Prints one JSON object. Run on one core:
 ``taskset -c 0 python benchmarks/bench_loop.py``.
 """
 
@@ -15,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import cv2
+import pybullet as pb
 
 from autoski.autonomy import Autonomy
 from autoski.config import Config, replace_path
@@ -45,10 +48,25 @@ def _timed(cls: type, name: str, bucket: str, spent: dict[str, float]) -> Callab
     return lambda: setattr(cls, name, original)
 
 
+def _timed_function(module: Any, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
+    original = getattr(module, name)
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[bucket] += time.perf_counter() - t0
+
+    setattr(module, name, wrapper)
+    return lambda: setattr(module, name, original)
+
+
 def measure(mode: str) -> dict[str, Any]:
     config = replace_path(Config(), "perception.mode", mode)
     course = load_course(COURSE)
     spent: dict[str, float] = defaultdict(float)
+    floor: dict[str, float] = defaultdict(float)
     undo = [
         _timed(Scene, "render", "render", spent),
         _timed(RobotDynamics, "step", "physics", spent),
@@ -56,6 +74,9 @@ def measure(mode: str) -> dict[str, Any]:
         _timed(GateTracker, "update", "tracker", spent),
         _timed(Planner, "step", "planner", spent),
         _timed(StabilityController, "step", "controller", spent),
+        # pybullet's own C++ (inside the physics and render buckets): what no Python change can remove
+        _timed_function(pb, "stepSimulation", "pybullet stepSimulation", floor),
+        _timed_function(pb, "getCameraImage", "pybullet getCameraImage", floor),
     ]
     try:
         t0 = time.perf_counter()
@@ -74,6 +95,9 @@ def measure(mode: str) -> dict[str, Any]:
         "real_time_factor": round(sim_s / wall, 2),
         "ms_per_sim_second": {k: round(1000 * v / sim_s, 2) for k, v in sorted(spent.items())}
         | {"other (sim bookkeeping, trace, interaction model)": round(1000 * other / sim_s, 2)},
+        "pybullet_ms_per_sim_second": {k: round(1000 * v / sim_s, 2) for k, v in sorted(floor.items())},
+        # the factor if everything but pybullet's physics step and camera render took no time
+        "ceiling_real_time_factor": round(sim_s / sum(floor.values()), 2),
     }
 
 
