@@ -34,22 +34,9 @@ COURSE = Path(__file__).resolve().parent.parent / "courses" / "default.yaml"
 REPEATS = 3
 
 
-def _timed(cls: type, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
-    original = getattr(cls, name)
-
-    def wrapper(self: Any, *args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return original(self, *args, **kwargs)
-        finally:
-            spent[bucket] += time.perf_counter() - t0
-
-    setattr(cls, name, wrapper)
-    return lambda: setattr(cls, name, original)
-
-
-def _timed_function(module: Any, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
-    original = getattr(module, name)
+def _timed(owner: Any, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
+    """Add the time spent in ``owner.name`` (a method of a class or a function of a module) to ``spent``."""
+    original = getattr(owner, name)
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         t0 = time.perf_counter()
@@ -58,8 +45,8 @@ def _timed_function(module: Any, name: str, bucket: str, spent: dict[str, float]
         finally:
             spent[bucket] += time.perf_counter() - t0
 
-    setattr(module, name, wrapper)
-    return lambda: setattr(module, name, original)
+    setattr(owner, name, wrapper)
+    return lambda: setattr(owner, name, original)
 
 
 def measure(mode: str) -> dict[str, Any]:
@@ -75,8 +62,8 @@ def measure(mode: str) -> dict[str, Any]:
         _timed(Planner, "step", "planner", spent),
         _timed(StabilityController, "step", "controller", spent),
         # pybullet's own C++ (inside the physics and render buckets): what no Python change can remove
-        _timed_function(pb, "stepSimulation", "pybullet stepSimulation", floor),
-        _timed_function(pb, "getCameraImage", "pybullet getCameraImage", floor),
+        _timed(pb, "stepSimulation", "pybullet stepSimulation", floor),
+        _timed(pb, "getCameraImage", "pybullet getCameraImage", floor),
     ]
     try:
         t0 = time.perf_counter()
