@@ -29,10 +29,10 @@ node bounds the unobstructed line would break on both sides (nearest ``max_obsta
 disc itself, so that the line gives way continuously as a disc closes in instead of jumping by R' - R when it
 first touches it), each the exact QP optimum for its sides, scored by J, the curvature beyond the bound
 expected at the speed the skier will have there, and a hysteresis against switching side from the previous
-plan; the cheapest line that clears every disc wins. Unlike a
-potential-field term (the paper's reference [7] uses one for null-space motion), no clearance depends on a
-tuned repulsive gain, there are no local minima between two discs, and the clearance of the chosen
-polyline is guaranteed by its constraints (and reported). Pure functions; the caller keeps the sides.
+plan; the cheapest line that clears every disc wins. Unlike a potential-field term (the paper's reference [7]
+uses one for null-space motion), no clearance depends on a tuned repulsive gain, there are no local minima
+between two discs, and the clearance of the chosen polyline is guaranteed by its constraints (and reported).
+Pure functions; the caller keeps the sides.
 """
 
 from __future__ import annotations
@@ -344,8 +344,9 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
     solved: dict[tuple[tuple[int, int], ...], tuple[PlannedLine | None, list[int]]] = {}
 
     def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
-        """(the line on these sides, None if their bounds are inconsistent; the discs it enters whose side is
-        not given); each combination is solved once (the searches with and without the committed sides meet)."""
+        """(the line on these sides, None if their bounds are inconsistent; the discs without a side whose node
+        bounds it breaks on both sides); each combination is solved once (the searches with and without the
+        committed sides meet)."""
         key = tuple(sides.items())
         known = solved.get(key)
         if known is None:
@@ -403,13 +404,13 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
                            unreachable)
         return line, unsided
 
-    base, hit = solve({})
+    base, unsided = solve({})
     if base is None:  # the windows alone are inconsistent (cannot happen for windows at distinct x)
         y = fixed[1] + (fixed[1] - fixed[0]) / h * (xs - xs[1])
         kappa, slope = _curvature(y, h, 0.0)
         return PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(),
                            LineStatus.OBSTACLE_TOO_CLOSE, {}, math.inf, -math.inf, 0, dropped_gate_id)
-    if not hit:
+    if not unsided:
         return base
     def search(lock: dict[int, int]) -> tuple[PlannedLine | None, PlannedLine | None]:
         """(cheapest clear line, widest-margin line that enters a disc) over the combinations that keep
@@ -417,7 +418,7 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
         considered: list[int] = []
         best: PlannedLine | None = None
         fallback: PlannedLine | None = None
-        found = list(hit)
+        found = list(unsided)
         for _round in range(3):
             new = [k for k in found if k not in considered]
             if not new:
@@ -428,10 +429,10 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
                 sides = dict(zip(considered, combo))
                 if any(sides.get(k, s) != s for k, s in lock.items()):
                     continue
-                line, line_hit = solve(sides)
+                line, line_unsided = solve(sides)
                 if line is None:
                     continue
-                found.extend(k for k in line_hit if k not in found)
+                found.extend(k for k in line_unsided if k not in found)
                 if line.status is LineStatus.OBSTACLE_TOO_CLOSE:
                     if fallback is None or line.min_keepout_margin_m > fallback.min_keepout_margin_m:
                         fallback = line
