@@ -18,18 +18,31 @@ exits with code 2.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import os
+import re
+import stat
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, TypeVar, get_args, get_origin
+from typing import IO, Any, Literal, TypeVar, get_args, get_origin
 
 import yaml
 
 T = TypeVar("T")
+
+SEED_MAX = 2**31 - 1
+"""The largest seed anywhere (course, episode, batch): seeds are stored as 32-bit signed integers."""
+
+MAX_YAML_BYTES = 1_000_000
+"""The largest config, course or matrix file read (1 MB): a course of 60 gates is about 5 kB."""
+
+EXIT_BAD_INPUT = 2
+EXIT_IO_ERROR = 74  # sysexits.h EX_IOERR: a file could not be written (disk full, permissions)
 
 
 class ConfigError(ValueError):
@@ -39,7 +52,7 @@ class ConfigError(ValueError):
         self.source = source
         self.key = key
         self.reason = reason
-        where = f"{source}: {key}" if key else source
+        where = source if key in ("", source) else f"{source}: {key}"  # a flag is its own source: named once
         super().__init__(f"{where}: {reason}")
 
 
@@ -170,25 +183,117 @@ def to_mapping(obj: Any) -> Any:
     return obj
 
 
-def read_yaml(path: Path) -> Any:
-    """Safe-load a YAML file; unreadable or malformed files raise ConfigError naming the file."""
+def check_seed(value: int, source: str, key: str = "") -> int:
+    """``value`` if it is a seed in [0, SEED_MAX]; ConfigError with the range otherwise."""
+    if not 0 <= value <= SEED_MAX:
+        raise ConfigError(source, key, f"{value} is outside the allowed range [0, {SEED_MAX}]")
+    return value
+
+
+def read_input_bytes(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, refused (ConfigError) when it is missing, not a regular file
+    (a FIFO, a device, a folder) or larger than ``limit`` bytes; never blocks or reads past the limit."""
     try:
-        text = path.read_text(encoding="utf-8")
+        info = path.stat()
     except FileNotFoundError:
         raise ConfigError(str(path), "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), "", f"cannot read: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ConfigError(str(path), "", "not a regular file")
+    if info.st_size > limit:
+        raise ConfigError(str(path), "", f"{info.st_size} bytes: larger than the limit of {limit} bytes")
     try:
-        return yaml.safe_load(text)
+        with path.open("rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise ConfigError(str(path), "", f"larger than the limit of {limit} bytes")
+    return data
+
+
+# YAML 1.2 floats: ``1e5`` and ``1.0e308`` are numbers (YAML 1.1, PyYAML's default, wants a dot and a signed
+# exponent and reads them as strings); ``.inf`` and ``.nan`` stay floats so that the range check refuses them.
+_FLOAT_RE = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X)
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 floats that refuses a key given twice in one mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: the base constructor says so
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_StrictLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:float"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Safe-load YAML text (YAML 1.2 floats, duplicate keys refused); errors raise ConfigError naming ``source``."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - _StrictLoader is a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or "malformed YAML"
-        raise ConfigError(str(path), "", f"malformed YAML{where}: {problem}") from None
+        raise ConfigError(source, "", f"malformed YAML{where}: {problem}") from None
+
+
+def read_yaml(path: Path, limit: int = MAX_YAML_BYTES) -> Any:
+    """Safe-load a YAML file of at most ``limit`` bytes; unreadable, oversized, non-regular or malformed files
+    raise ConfigError naming the file."""
+    data = read_input_bytes(path, limit)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "", "cannot read: not UTF-8 text") from None
+    return parse_yaml(text, str(path))
+
+
+@contextlib.contextmanager
+def atomic_output(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """Write ``path`` through a temporary file beside it, renamed over ``path`` only when the block ends
+    without error: a full disk or an exception never leaves a half-written file under the final name (the
+    file that was there before stays as it was)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with tmp.open(mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    with atomic_output(path) as fh:
+        fh.write(text)
 
 
 def write_yaml(path: Path, data: Any) -> None:
-    path.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None), encoding="utf-8")
+    write_text_atomic(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
 
 
 def replace_path(obj: T, dotted: str, value: Any, source: str = "override") -> T:
@@ -823,7 +928,7 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class RunConfig:
-    seed: int = fld(0, lo=0, hi=2**31 - 1, doc="episode seed (noise, dropout); course seeds are separate")
+    seed: int = fld(0, lo=0, hi=SEED_MAX, doc="episode seed (noise, dropout); course seeds are separate")
     replay_preview_s: float = fld(3.0, lo=0.5, hi=20.0, unit="s",
                                   doc="`autoski paper`: preview time of the second run's pure pursuit of the "
                                       "first run's track (lookahead = speed x this)")

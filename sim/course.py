@@ -21,7 +21,7 @@ from typing import Literal
 
 import numpy as np
 
-from autoski.config import ConfigError, fld, from_mapping, read_yaml, to_mapping, write_yaml
+from autoski.config import SEED_MAX, ConfigError, fld, from_mapping, read_yaml, to_mapping, write_yaml
 from sim.terrain import SlopeSpec, Terrain
 
 COURSE_VERSION = 1
@@ -86,7 +86,7 @@ class Obstacle:
 class Course:
     version: int = fld(COURSE_VERSION, lo=1, hi=1)
     name: str = fld("course")
-    seed: int = fld(0, lo=0, hi=2**31 - 1, doc="terrain noise")
+    seed: int = fld(0, lo=0, hi=SEED_MAX, doc="terrain noise")
     slope: Slope = field(default_factory=Slope)
     start: Start = field(default_factory=Start)
     gates: tuple[Gate, ...] = fld([])

@@ -25,10 +25,15 @@ class JointCommand:
 
 
 class EpisodeStatus(Enum):
+    """How an episode stands or ended: ``off_course`` (the skier left the slope) is not a fall, and
+    ``interrupted`` is an episode the user stopped (Ctrl-C): the trace so far is kept."""
+
     RUNNING = "running"
     FINISHED = "finished"
     FELL = "fell"
+    OFF_COURSE = "off_course"
     TIMEOUT = "timeout"
+    INTERRUPTED = "interrupted"
     ERROR = "error"
 
 

@@ -261,7 +261,7 @@ class Simulator:
         elif ep.unloaded_s > UNLOADED_TIME_S:
             ep.status, ep.end_reason = EpisodeStatus.FELL, "a ski unloaded for more than 0.3 s"
         elif abs(sk.y_m) > ep.slope_limit_m:
-            ep.status, ep.end_reason = EpisodeStatus.FELL, "left the slope"
+            ep.status, ep.end_reason = EpisodeStatus.OFF_COURSE, "left the slope"
         elif sk.x_m >= ep.course.finish_x_m:
             ep.status = EpisodeStatus.FINISHED
         elif ep.tick / cfg.sim.control_hz >= cfg.sim.max_time_s:
