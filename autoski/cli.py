@@ -9,15 +9,28 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import importlib
+import importlib.util
 import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from autoski.config import Config, ConfigError, config_reference, load_config, replace_path, to_mapping
+from autoski.config import (
+    EXIT_BAD_INPUT,
+    EXIT_IO_ERROR,
+    SEED_MAX,
+    Config,
+    ConfigError,
+    config_reference,
+    io_error_line,
+    load_config,
+    replace_path,
+    to_mapping,
+)
 
-EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 # command groups that live in their own modules; each has register(subparsers, parser_class), and the
 # function it sets as ``func`` takes the parsed args and returns the exit code (ConfigError -> exit 2)
@@ -35,17 +48,32 @@ def _fail(message: str) -> NoReturn:
     raise SystemExit(EXIT_BAD_INPUT)
 
 
+def seed_type(text: str) -> int:
+    """argparse type of every seed flag: an integer in [0, SEED_MAX] (the range a course file accepts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer in [0, {SEED_MAX}]") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"{value} is outside the allowed range [0, {SEED_MAX}]")
+    return value
+
+
 def _course_arg(args: argparse.Namespace) -> object:
+    from autoski.courses import course_path
     from sim.course import GeneratorSpec, generate_course, load_course
 
     if args.course is not None and args.seed is not None:
         _fail("give either --course FILE or --seed N, not both")
     if args.course is not None:
-        return load_course(Path(args.course))
-    seed = 0 if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError("--seed", "--seed", f"{seed} is outside the allowed range [0, 2147483647]")
-    return generate_course(seed, GeneratorSpec())
+        return load_course(course_path(args.course))
+    return generate_course(0 if args.seed is None else args.seed, GeneratorSpec())
+
+
+def _refuse_existing(path: Path, flag: str, force: bool) -> None:
+    """A file a command would write is refused when it exists, unless ``--force``."""
+    if path.exists() and not force:
+        raise ConfigError(str(path), flag, "exists (use --force to overwrite)")
 
 
 def _config_arg(args: argparse.Namespace) -> Config:
@@ -58,8 +86,10 @@ def _config_arg(args: argparse.Namespace) -> Config:
 
 
 def _default_out(name: str) -> Path:
+    from autoski.rundir import path_safe_name
+
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{stamp}-{name}"
+    return Path("runs") / f"{stamp}-{path_safe_name(name)}"
 
 
 def _print_summary(metrics: dict[str, object], out: Path) -> None:
@@ -78,6 +108,11 @@ def _print_summary(metrics: dict[str, object], out: Path) -> None:
         rows.insert(1, ("reason", metrics["end_reason"]))
     if metrics.get("error"):
         rows.insert(1, ("error", metrics["error"]))
+    telemetry = metrics.get("telemetry")
+    if isinstance(telemetry, dict) and telemetry.get("send_errors"):
+        tried = int(telemetry["send_errors"]) + int(telemetry["packets_sent"])
+        rows.append(("telemetry", f"{telemetry['send_errors']} of {tried} packets not sent "
+                     f"({telemetry['first_error']})"))
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"  {k:<{width}}  {v}")
@@ -92,9 +127,9 @@ def _kappa_sine(text: str) -> tuple[float, float]:
         amp_s, period_s = text.split(":")
         amp, period = float(amp_s), float(period_s)
     except ValueError:
-        raise ConfigError("--kappa-sine", "--kappa-sine", f"{text!r}: expected AMP_1PM:PERIOD_S, e.g. 0.1:6") from None
+        raise ConfigError("--kappa-sine", "", f"{text!r}: expected AMP_1PM:PERIOD_S, e.g. 0.1:6") from None
     if not (0.0 <= amp <= 0.2 and 0.5 <= period <= 120.0):
-        raise ConfigError("--kappa-sine", "--kappa-sine",
+        raise ConfigError("--kappa-sine", "",
                           f"{text!r}: amplitude must lie in [0, 0.2] 1/m and period in [0.5, 120] s")
     return amp, period
 
@@ -103,8 +138,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from autoski.autonomy import Autonomy, SineCurvature
     from autoski.openloop import ConstantEdging
     from autoski.rundir import prepare_out_dir, write_run
-    from autoski.runner import Driver, DriverInfo, run_episode
-    from sim.course import Course
+    from autoski.runner import Driver, DriverInfo, EndHook, EpisodeInterrupted, EpisodeResult, run_episode
+    from sim.course import Course, check_closed_loop_course
     from sim.messages import StepResult
 
     config = _config_arg(args)
@@ -116,6 +151,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.open_loop:
         if args.kappa_sine is not None or args.edging_deg != 0.0:
             _fail("--kappa-sine and --edging-deg need --open-loop")
+        check_closed_loop_course(course, args.course or f"--seed {args.seed}")
         autonomy = Autonomy()
         driver = autonomy
         label = f"{config.perception.mode} perception, torso {config.controller.torso}"
@@ -127,38 +163,50 @@ def cmd_run(args: argparse.Namespace) -> int:
         edging = args.edging_deg
         max_edging = math.degrees(config.robot.max_edging_rad)
         if not -max_edging <= edging <= max_edging:
-            raise ConfigError("--edging-deg", "--edging-deg",
+            raise ConfigError("--edging-deg", "",
                               f"{edging:g} is outside the allowed range [{-max_edging:.1f}, {max_edging:.1f}] deg")
         driver = ConstantEdging(math.radians(edging))
         label = f"open loop, edging {edging:g} deg"
+    # every option is checked before anything is written
+    address: tuple[str, int] | None = None
+    if args.udp:
+        from autoski.telemetry import parse_address
+
+        try:
+            address = parse_address(args.udp, allow_remote=args.udp_allow_remote)
+        except ValueError as exc:
+            raise ConfigError("--udp", "", str(exc)) from None
+    elif args.udp_allow_remote:
+        _fail("--udp-allow-remote needs --udp HOST:PORT")
+    rerun_path = Path(args.rerun) if args.rerun else None
+    if rerun_path is not None:
+        if importlib.util.find_spec("rerun") is None:
+            raise ConfigError("--rerun", "", "needs rerun-sdk: pip install -e '.[viz]'")
+        _refuse_existing(rerun_path, "--rerun", args.force)
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
+
     hooks: list[Callable[[StepResult, DriverInfo], None]] = []
+    end_hooks: list[EndHook] = []
     closers: list[Callable[[], None]] = []
+    telemetry = None
     if args.video:
         from autoski.video import CameraRecorder
 
         recorder = CameraRecorder(out / "camera.mp4", config, autonomy)
         hooks.append(recorder)
         closers.append(recorder.close)
-    if args.udp:
-        from autoski.telemetry import TelemetryHook, parse_address
+    if address is not None:
+        from autoski.telemetry import TelemetryHook
 
-        try:
-            address = parse_address(args.udp)
-        except ValueError as exc:
-            raise ConfigError("--udp", "--udp", str(exc)) from None
         telemetry = TelemetryHook(address, every=config.sim.control_hz // config.camera.hz)
         hooks.append(telemetry)
+        end_hooks.append(telemetry.finish)
         closers.append(telemetry.close)
+    if rerun_path is not None:
+        from autoski.rerun_log import RerunLog
 
-    if args.rerun:
-        try:
-            from autoski.rerun_log import RerunLog
-
-            log = RerunLog(Path(args.rerun), course, config, autonomy)
-        except ImportError:
-            raise ConfigError("--rerun", "--rerun", "needs rerun-sdk: pip install -e '.[viz]'") from None
+        log = RerunLog(rerun_path, course, config, autonomy)
         hooks.append(log)
         closers.append(log.close)
 
@@ -166,27 +214,39 @@ def cmd_run(args: argparse.Namespace) -> int:
         for hook in hooks:
             hook(result, info)
 
+    def on_end(result: StepResult) -> None:
+        for hook in end_hooks:
+            hook(result)
+
     render = args.video or (not args.open_loop and config.perception.mode == "vision")
+    code = 0
+    result: EpisodeResult
     try:
         result = run_episode(course, config, config.run.seed, driver, render=render, progress=sys.stderr.isatty(),
-                             on_tick=on_tick if hooks else None)
+                             on_tick=on_tick if hooks else None, on_end=on_end if end_hooks else None)
+    except EpisodeInterrupted as stop:  # Ctrl-C: the episode so far is kept
+        result, code = stop.result, EXIT_INTERRUPTED
     finally:
         for close in closers:
             close()
+    if telemetry is not None:
+        result.metrics["telemetry"] = telemetry.summary()
     if autonomy is not None:
         passage_points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
     write_run(out, course, config, result, label=label, passage_points=passage_points)
     _print_summary(result.metrics, out)
-    return 0
+    return code
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
+    from autoski.courses import course_path
     from autoski.paper import TORSO_MODES, run_paper
     from autoski.rundir import prepare_out_dir
-    from sim.course import load_course
+    from sim.course import check_closed_loop_course, load_course
 
     config = _config_arg(args)
-    course = load_course(Path(args.course))
+    course = load_course(course_path(args.course))
+    check_closed_loop_course(course, args.course)
     out = Path(args.out)
     prepare_out_dir(out, args.force)
     comp = run_paper(course, config, out, progress=sys.stderr.isatty())
@@ -212,11 +272,11 @@ def cmd_frames_record(args: argparse.Namespace) -> int:
     course = _course_arg(args)
     assert isinstance(course, Course)
     if args.every < 1:
-        raise ConfigError("--every", "--every", f"{args.every} is outside the allowed range [1, inf)")
+        raise ConfigError("--every", "", f"{args.every} is outside the allowed range [1, inf)")
     try:
         kinds = parse_kinds(args.augment) if args.augment else ()
     except ValueError as exc:
-        raise ConfigError("--augment", "--augment", str(exc)) from None
+        raise ConfigError("--augment", "", str(exc)) from None
     if args.distractors is not None:
         config = replace_path(config, "sim.distractors", args.distractors, "--distractors")
     out = Path(args.out)
@@ -231,16 +291,13 @@ def cmd_frames_record(args: argparse.Namespace) -> int:
 def cmd_course_generate(args: argparse.Namespace) -> int:
     from sim.course import GeneratorSpec, generate_course, save_course
 
-    if args.seed < 0:
-        raise ConfigError("--seed", "--seed", f"{args.seed} is outside the allowed range [0, 2147483647]")
     if not 1 <= args.gates <= 60:
-        raise ConfigError("--gates", "--gates", f"{args.gates} is outside the allowed range [1, 60]")
+        raise ConfigError("--gates", "", f"{args.gates} is outside the allowed range [1, 60]")
     if not 0 <= args.obstacles <= max(0, args.gates - 1):
-        raise ConfigError("--obstacles", "--obstacles",
-                          f"{args.obstacles} is outside the allowed range [0, {max(0, args.gates - 1)}]")
+        most = max(0, args.gates - 1)
+        raise ConfigError("--obstacles", "", f"{args.obstacles} is outside the allowed range [0, {most}]")
     out = Path(args.out)
-    if out.exists() and not args.force:
-        raise ConfigError(str(out), "--out", "exists (use --force to overwrite)")
+    _refuse_existing(out, "--out", args.force)
     course = generate_course(args.seed, GeneratorSpec(gates=args.gates, obstacles=args.obstacles),
                              name=args.name)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -251,13 +308,13 @@ def cmd_course_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_course_show(args: argparse.Namespace) -> int:
+    from autoski.courses import course_path
     from autoski.plots import course_map
     from sim.course import load_course
 
-    course = load_course(Path(args.file))
+    course = load_course(course_path(args.file))
     out = Path(args.out)
-    if out.exists() and not args.force:
-        raise ConfigError(str(out), "--out", "exists (use --force to overwrite)")
+    _refuse_existing(out, "--out", args.force)
     out.parent.mkdir(parents=True, exist_ok=True)
     course_map(course, out)
     print(f"map of {course.name} written to {out}")
@@ -290,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="ski a course and write a run directory")
     src = run.add_argument_group("course")
     src.add_argument("--course", metavar="FILE", help="course file (course.yaml)")
-    src.add_argument("--seed", type=int, metavar="N", help="generate the course with this seed (default 0)")
+    src.add_argument("--seed", type=seed_type, metavar="N", help="generate the course with this seed (default 0)")
     run.add_argument("--config", metavar="FILE", help="config file (config.yaml); defaults otherwise")
     run.add_argument("--out", metavar="DIR", help="run directory (default runs/<time>-<course>)")
     run.add_argument("--force", action="store_true", help="overwrite the run files in an existing --out")
@@ -304,11 +361,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode")
     run.add_argument("--video", action="store_true", help="write camera.mp4 (trunk camera with detections, tracks)")
     run.add_argument("--rerun", metavar="FILE.rrd", help="log frames, detections, tracks, track and scalars for Rerun")
-    run.add_argument("--udp", metavar="HOST:PORT", help="stream telemetry at the camera rate (host 127.0.0.1 default)")
+    run.add_argument("--udp", metavar="HOST:PORT",
+                     help="stream telemetry at the camera rate to a loopback address (PORT alone: 127.0.0.1)")
+    run.add_argument("--udp-allow-remote", action="store_true", help="let --udp send to a host other than loopback")
     run.set_defaults(func=cmd_run)
 
     paper = sub.add_parser("paper", help="the paper's experiment: locked vs controlled torso on its test course")
-    paper.add_argument("--course", default="courses/paper.yaml", metavar="FILE")
+    paper.add_argument("--course", default="paper", metavar="FILE",
+                       help="course file or shipped course name (default: paper, the paper's test course)")
     paper.add_argument("--config", metavar="FILE")
     paper.add_argument("--perception", choices=["vision", "oracle"], default="oracle",
                        help="perception.mode (default oracle: the paper's simulation knew its gates)")
@@ -321,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec = fsub.add_parser("record", help="render frames along a run with ground-truth labels")
     rsrc = rec.add_argument_group("course")
     rsrc.add_argument("--course", metavar="FILE")
-    rsrc.add_argument("--seed", type=int, metavar="N")
+    rsrc.add_argument("--seed", type=seed_type, metavar="N")
     rec.add_argument("--config", metavar="FILE")
     rec.add_argument("--out", required=True, metavar="DIR")
     rec.add_argument("--every", type=int, default=1, metavar="K", help="keep every K-th camera frame")
@@ -334,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     course = sub.add_parser("course", help="generate or draw courses")
     csub = course.add_subparsers(dest="course_command", required=True, parser_class=_Parser)
     gen = csub.add_parser("generate", help="generate a slalom course the robot can ski")
-    gen.add_argument("--seed", type=int, required=True, metavar="N")
+    gen.add_argument("--seed", type=seed_type, required=True, metavar="N")
     gen.add_argument("--gates", type=int, default=8, metavar="K")
     gen.add_argument("--obstacles", type=int, default=0, metavar="M")
     gen.add_argument("--name", default=None)
@@ -368,9 +428,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         code: int = args.func(args)
     except ConfigError as exc:
         _fail(str(exc))
+    except OSError as exc:  # a full disk, a folder without write permission: one line, the file named
+        sys.stderr.write(f"autoski: error: {io_error_line(exc)}\n")
+        return EXIT_IO_ERROR
     except KeyboardInterrupt:
         sys.stderr.write("autoski: interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        sys.stderr.write("autoski: interrupted (the episode so far is kept)\n")
     return code
 
 

@@ -228,7 +228,7 @@ class _StrictLoader(yaml.SafeLoader):
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: set[Any] = set()
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            key = self.construct_object(key_node, deep=deep)
             try:
                 duplicate = key in seen
             except TypeError:  # an unhashable key: the base constructor says so
@@ -250,7 +250,7 @@ _StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("
 def parse_yaml(text: str, source: str) -> Any:
     """Safe-load YAML text (YAML 1.2 floats, duplicate keys refused); errors raise ConfigError naming ``source``."""
     try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - _StrictLoader is a SafeLoader
+        return yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
@@ -276,15 +276,24 @@ def atomic_output(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
     file that was there before stays as it was)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with tmp.open(mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
+        text_args: dict[str, Any] = {} if "b" in mode else {"encoding": "utf-8", "newline": ""}
+        with open(tmp, mode, **text_args) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(exc, OSError) and exc.errno is not None:  # name the file the user knows, not the temporary
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
         raise
+
+
+def io_error_line(exc: OSError) -> str:
+    """One line for a failed write or read: the file and the system's reason (``No space left on device``)."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"{exc.filename}: {reason}" if exc.filename else reason
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -8,8 +8,12 @@ headline figures for gates fully in view within ``--max-range`` (default 20 m): 
 median range error (detected minus true centre range, absolute) and the median ground-position error of the
 detected poles, the detector's frames per second (one OpenCV thread, decoding excluded), and the same per
 range bin; obstacles (rocks, trees) are scored too. A corrupt, truncated, missing or wrong-size frame, or a
-broken label, is reported with its file and reason and skipped; a directory that is not a dataset is bad
-input (one line, exit 2). Exit 1 when F1 is below ``--min-f1``.
+broken label, is reported with its file and reason and skipped (on stderr one line each, or one summary line
+with the count and the first few names when there are many; the report lists them all); a manifest whose frame
+count does not match the files on disk is clamped with one line (``perception.dataset``). A directory that is
+not a dataset, a manifest out of range (e.g. a non-finite focal length) and a flag out of range are bad input
+(one line naming the file or flag, the key and the allowed range, exit 2). The report is written atomically and
+an existing one is kept unless ``--force``. Exit 1 when F1 is below ``--min-f1``.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config, ConfigError, load_config
+from autoski.config import Config, ConfigError, load_config, write_text_atomic
 from perception.camera import PinholeCamera
 from perception.dataset import Dataset, Frame, FrameProblem
 from perception.detector import GateDetector
@@ -48,7 +52,10 @@ REPORT_FORMAT = "autoski-perceive-report"
 REPORT_VERSION = 1
 RANGE_BINS_M: tuple[tuple[float, float], ...] = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0), (20.0, 30.0))
 ERROR_MAX_RANGE_M = 15.0  # the errors are also given within this range (the issue's "within 15 m")
-MIN_F1_RANGE = (0.0, 2.0)  # above 1 always fails (a smoke test of the exit code)
+MIN_F1_RANGE = (0.0, 1.0)  # F1 lies in [0, 1]
+MAX_RANGE_M = (1.0, RANGE_BINS_M[-1][1])  # --max-range: the headline range lies within the binned ranges
+PROBLEM_LINES = 10  # more skipped frames than this: one summary line on stderr (all of them in the report)
+SHOWN_PROBLEMS = 3
 
 Transform = Callable[[Frame], NDArray[np.uint8]]
 
@@ -67,6 +74,7 @@ class Evaluation:
     binned_scores: list[FrameScore] = field(default_factory=list)  # every truth up to the last bin's edge
     obstacle_scores: list[ObstacleFrameScore] = field(default_factory=list)
     problems: list[FrameProblem] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # about the dataset as a whole (``Dataset.warnings``)
     detect_s: float = 0.0
     frames: int = 0
     detections: list[Detections] = field(default_factory=list)
@@ -118,6 +126,7 @@ def evaluate(ds: Dataset, detector: GateDetector, *, max_range_m: float = 20.0,
         if keep_detections:
             out.detections.append(det)
     out.problems = sorted([*ds.problems, *out.problems], key=lambda p: p.index)
+    out.warnings = list(ds.warnings)
     return out
 
 
@@ -154,7 +163,7 @@ def report(ev: Evaluation, root: Path, max_range_m: float, min_f1: float | None)
     errs = [e for o in ev.obstacle_scores for e in o.center_errors_m]
     out: dict[str, Any] = {
         "format": REPORT_FORMAT, "version": REPORT_VERSION, "dataset": str(root),
-        "frames": ev.frames, "frames_failed": len(ev.problems),
+        "frames": ev.frames, "frames_failed": len(ev.problems), "warnings": list(ev.warnings),
         "problems": [{"index": p.index, "path": p.path, "reason": p.reason} for p in ev.problems],
         "criteria": {"max_range_m": max_range_m, "fully_in_view": True,
                      "match_distance_m": "max(1.0, 0.15 * true range), same colour, one-to-one"},
@@ -200,26 +209,59 @@ def summary_lines(rep: dict[str, Any]) -> Iterator[str]:
                f"error {_fmt(o['median_position_error_m'])} m")
 
 
-def cmd_perceive(args: argparse.Namespace) -> int:
-    root = Path(args.dir)
-    min_f1: float | None = args.min_f1
-    if min_f1 is not None and not (math.isfinite(min_f1) and MIN_F1_RANGE[0] <= min_f1 <= MIN_F1_RANGE[1]):
-        raise ConfigError("--min-f1", "",
-                          f"{min_f1} is outside the allowed range [{MIN_F1_RANGE[0]:g}, {MIN_F1_RANGE[1]:g}]")
-    if not (math.isfinite(args.max_range) and 1.0 <= args.max_range <= RANGE_BINS_M[-1][1]):
-        raise ConfigError("--max-range", "",
-                          f"{args.max_range} is outside the allowed range [1, {RANGE_BINS_M[-1][1]:g}] m")
-    ds = Dataset(root)  # ConfigError (one line, exit 2) when DIR is not a dataset
+def _check_flag(flag: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ConfigError(flag, flag, f"{value:g} is outside the allowed range [{lo:g}, {hi:g}]{unit}")
+
+
+def _short(path: str, root: Path) -> str:
+    p = Path(path)
+    return str(p.relative_to(root)) if p.is_relative_to(root) else path
+
+
+def problem_lines(problems: list[FrameProblem], root: Path, report_path: Path) -> Iterator[str]:
+    """The stderr warnings of the skipped frames: one line each, or one summary line when there are many."""
+    if len(problems) <= PROBLEM_LINES:
+        for p in problems:
+            yield f"autoski: warning: skipped {p.path}: {p.reason}"
+        return
+    first = "; ".join(f"{_short(p.path, root)}: {p.reason}" for p in problems[:SHOWN_PROBLEMS])
+    yield (f"autoski: warning: skipped {len(problems)} frames in {root} (first {first}; ...); "
+           f"all are listed in {report_path}")
+
+
+def _report_path(args: argparse.Namespace, root: Path) -> Path:
     out = Path(args.report) if args.report else root / "perceive_report.json"
     if out.is_dir():
         raise ConfigError(str(out), "--report", "is a directory (give a file name)")
-    if out.exists() and not args.force:
-        raise ConfigError(str(out), "--report", "exists (use --force to overwrite)")
     if out.parent.exists() and not out.parent.is_dir():
         raise ConfigError(str(out), "--report", "its parent is not a directory")
+    try:
+        where = out.resolve()
+        own = {(root / "manifest.json").resolve(), (root / "coco.json").resolve()}
+        folders = {(root / "frames").resolve(), (root / "labels").resolve()}
+    except (OSError, RuntimeError):  # a symlink loop: the write below says so
+        return out
+    if where in own or where.parent in folders:
+        raise ConfigError(str(out), "--report", "is a file of the dataset itself (give another file name)")
+    if out.exists() and not args.force:
+        raise ConfigError(str(out), "--report", "exists (use --force to overwrite)")
+    return out
+
+
+def cmd_perceive(args: argparse.Namespace) -> int:
+    root = Path(args.dir)
+    min_f1: float | None = args.min_f1
+    if min_f1 is not None:
+        _check_flag("--min-f1", min_f1, *MIN_F1_RANGE)
+    _check_flag("--max-range", args.max_range, *MAX_RANGE_M, " m")
+    ds = Dataset(root)  # ConfigError (one line, exit 2) when DIR is not a dataset or its manifest is out of range
+    out = _report_path(args, root)
     config: Config = load_config(Path(args.config) if args.config else None)
     pc = config.perception
     detector = GateDetector(camera_of(ds), pc.gate, pc.detector)
+    for line in ds.warnings:
+        sys.stderr.write(f"autoski: warning: {line}\n")
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # the detector's figure is per core (DESIGN.md section 7)
     try:
@@ -227,10 +269,10 @@ def cmd_perceive(args: argparse.Namespace) -> int:
     finally:
         cv2.setNumThreads(threads)
     rep = report(ev, root, args.max_range, min_f1)
-    for p in ev.problems:
-        sys.stderr.write(f"autoski: warning: skipped {p.path}: {p.reason}\n")
+    for line in problem_lines(ev.problems, root, out):
+        sys.stderr.write(line + "\n")
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rep, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    write_text_atomic(out, json.dumps(rep, indent=2, allow_nan=False) + "\n")  # OSError: one line, exit 74 (cli)
     print(f"perceive {root}")
     for line in summary_lines(rep):
         print(line)
@@ -247,9 +289,10 @@ def register(sub: Any, parser_class: type[argparse.ArgumentParser]) -> None:
                        description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("dir", metavar="DIR", help="dataset directory (autoski frames record --out DIR)")
     p.add_argument("--report", metavar="FILE", help="JSON report (default DIR/perceive_report.json)")
-    p.add_argument("--min-f1", type=float, metavar="X", help="exit 1 when the headline F1 is below X")
+    p.add_argument("--min-f1", type=float, metavar="X", help="exit 1 when the headline F1 is below X (X in [0, 1])")
     p.add_argument("--max-range", type=float, default=20.0, metavar="M",
-                   help="headline figures for gates within M metres (default 20)")
+                   help=f"headline figures for gates within M metres (default 20; M in [{MAX_RANGE_M[0]:g}, "
+                        f"{MAX_RANGE_M[1]:g}])")
     p.add_argument("--config", metavar="FILE", help="config file (the perception section is used)")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
     p.set_defaults(func=cmd_perceive)

@@ -18,13 +18,24 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from autoski.config import atomic_output
 from autoski.trace import TraceRow
 from sim.course import Course
 
 GATE_COLORS = {"red": "#d62020", "blue": "#2040d8"}
 
+
+
+def save_figure(fig: Figure, out: Path) -> None:
+    """Save ``fig`` as PNG at ``out`` (through a temporary file: a full disk leaves no truncated PNG) and close it."""
+    try:
+        with atomic_output(out, "wb") as fh:
+            fig.savefig(fh, dpi=110, format="png")
+    finally:
+        plt.close(fig)
 
 def course_map(course: Course, out: Path, *, tracks: Sequence[tuple[str, Sequence[TraceRow]]] = (),
                passage_points: Sequence[tuple[float, float]] = (), title: str | None = None,
@@ -70,8 +81,7 @@ def course_map(course: Course, out: Path, *, tracks: Sequence[tuple[str, Sequenc
     if tracks or passage_points:
         ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
 
 
 def _t(rows: Sequence[TraceRow]) -> list[float]:
@@ -89,8 +99,7 @@ def forces_plot(runs: Sequence[tuple[str, Sequence[TraceRow]]], out: Path) -> No
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
 
 
 def zmp_plot(runs: Sequence[tuple[str, Sequence[TraceRow]]], out: Path) -> None:
@@ -111,8 +120,7 @@ def zmp_plot(runs: Sequence[tuple[str, Sequence[TraceRow]]], out: Path) -> None:
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
 
 
 def speed_plot(runs: Sequence[tuple[str, Sequence[TraceRow]]], out: Path) -> None:
@@ -124,5 +132,4 @@ def speed_plot(runs: Sequence[tuple[str, Sequence[TraceRow]]], out: Path) -> Non
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)

@@ -59,6 +59,16 @@ class EpisodeResult:
 
 
 FrameHook = Callable[[StepResult, DriverInfo], None]
+EndHook = Callable[[StepResult], None]
+
+
+class EpisodeInterrupted(KeyboardInterrupt):
+    """Ctrl-C during ``run_episode``: still a KeyboardInterrupt for callers that only stop, but it carries the
+    episode so far (status ``interrupted``, the trace up to the last tick, its metrics) for callers that keep it."""
+
+    def __init__(self, result: EpisodeResult) -> None:
+        super().__init__("episode interrupted")
+        self.result = result
 
 
 def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
@@ -78,17 +88,20 @@ def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
 
 def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, render: bool,
                 progress: bool = False, on_tick: FrameHook | None = None,
-                on_reset: Callable[[Simulator], None] | None = None) -> EpisodeResult:
+                on_reset: Callable[[Simulator], None] | None = None, on_end: EndHook | None = None) -> EpisodeResult:
     """Ski ``course`` with ``driver``; ``render`` turns the camera on (vision needs it).
 
     ``on_tick`` sees every step result with the driver's info (video, telemetry, frame recording);
-    ``on_reset`` gets the simulator once it is reset (for hooks that read the scene).
+    ``on_reset`` gets the simulator once it is reset (for hooks that read the scene); ``on_end`` gets the last
+    step result once the episode is over (finished, fell, ..., interrupted), before the simulator closes.
+    Ctrl-C raises ``EpisodeInterrupted`` with the episode so far.
     """
     sim = Simulator()
     rows: list[TraceRow] = []
     wall0 = time.perf_counter()
     status = EpisodeStatus.ERROR
     error = ""
+    interrupted = False
     last: StepResult | None = None
     bar = tqdm(total=round(course.finish_x_m - course.start.x_m), unit="m", disable=not progress,
                desc=course.name, leave=False)
@@ -116,16 +129,26 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
             rows.append(_row(last, sim.dynamics.targets, DriverInfo()))
         if status is EpisodeStatus.ERROR:
             error = last.truth.end_reason if last is not None else "error"
+    except KeyboardInterrupt:
+        status = EpisodeStatus.INTERRUPTED
+        interrupted = True
     except Exception as exc:  # an episode's failure is its result, never the caller's crash
         status = EpisodeStatus.ERROR
         error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
     finally:
         bar.close()
-        sim.close()
+        try:
+            if on_end is not None and last is not None:
+                on_end(last)
+        finally:
+            sim.close()
     wall = time.perf_counter() - wall0
     metrics = episode_metrics(course, config, status, rows, last.truth if last else None, wall,
                               driver.summary())
     if error:
         metrics["error"] = error.splitlines()[0] if error else ""
-    return EpisodeResult(status=status, metrics=metrics, rows=rows, error=error)
+    episode = EpisodeResult(status=status, metrics=metrics, rows=rows, error=error)
+    if interrupted:
+        raise EpisodeInterrupted(episode)
+    return episode
 

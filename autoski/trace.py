@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from autoski.config import atomic_output
+
 
 @dataclass(frozen=True)
 class TraceRow:
@@ -68,7 +70,8 @@ def _fmt(value: object) -> str:
 
 
 def write_trace(path: Path, rows: list[TraceRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    """Write ``rows`` as CSV through a temporary file (a full disk leaves no truncated trace under ``path``)."""
+    with atomic_output(path) as fh:
         writer = csv.writer(fh)
         writer.writerow(COLUMNS)
         for row in rows:

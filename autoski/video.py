@@ -63,22 +63,34 @@ def annotate(rgb: NDArray[np.uint8], *, detections: Detections | None, track_pix
 
 
 class CameraVideo:
-    """Writes annotated frames to an H.264 MP4 at the camera rate."""
+    """Writes annotated frames to an H.264 MP4 at the camera rate: into a temporary file beside ``path``, renamed
+    to ``path`` when the video is closed complete (a write that failed, a full disk, leaves no truncated MP4)."""
 
     def __init__(self, path: Path, fps: int) -> None:
         import imageio.v2 as iio
 
         self.path = path
-        self._writer: Any = iio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=8,
-                                           ffmpeg_log_level="error")
+        self._partial = path.with_name(f".{path.stem}.partial{path.suffix}")
+        self._writer: Any = iio.get_writer(str(self._partial), fps=fps, codec="libx264", quality=7,
+                                           macro_block_size=8, ffmpeg_log_level="error")
+        self._failed = False
         self.frames = 0
 
     def add(self, rgb: NDArray[np.uint8]) -> None:
-        self._writer.append_data(rgb)
+        try:
+            self._writer.append_data(rgb)
+        except BaseException:
+            self._failed = True
+            raise
         self.frames += 1
 
     def close(self) -> None:
-        self._writer.close()
+        try:
+            self._writer.close()
+            if not self._failed:
+                self._partial.replace(self.path)
+        finally:
+            self._partial.unlink(missing_ok=True)
 
 
 class CameraRecorder:

@@ -14,15 +14,24 @@ Layout of a dataset directory::
                             "obstacles": [{"id", "kind", "world_m", "radius_m", "box_px"}]}
 
 ``world_m`` of a pole is its base on the snow. The reader never raises for one bad frame: a corrupt,
-truncated, missing or wrong-size image, or a broken label, becomes a ``FrameProblem`` naming the
-file, and the frame is skipped. A directory that is not a dataset raises ``ConfigError`` (one line).
+truncated, missing, oversized or wrong-size image, or a broken or oversized label, becomes a ``FrameProblem``
+naming the file, and the frame is skipped. A directory that is not a dataset raises ``ConfigError`` (one line):
+no ``manifest.json``, or one that is not a regular file, is over ``MANIFEST_MAX_BYTES``, or has a key out of
+its range (the intrinsics are checked once, here, not per frame).
+
+The manifest's ``frames`` is checked against the files on disk as a whole, once: frames are numbered from 0
+up to ``frames - 1``; a claim past the last frame on disk is clamped to it, and files numbered past the claim
+(e.g. left over from an earlier recording into the same folder) are ignored, each with ONE line in
+``Dataset.warnings`` naming ``manifest.json`` and ``frames``; a claim with no frame of it on disk at all is
+refused. Only a gap inside the recorded range is a missing frame of its own.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+import struct
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,10 +40,17 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import ConfigError
+from autoski.config import ConfigError, read_input_bytes
 
 FORMAT = "autoski-frames"
 VERSION = 1
+MANIFEST_MAX_BYTES = 1 << 20  # a manifest is a few kB (intrinsics, course, config)
+LABEL_MAX_BYTES = 256 << 10  # a label is a few kB even with dozens of gates in view
+MAX_FRAMES = 1_000_000  # frame names have six digits
+IMAGE_SIDE_RANGE_PX = (1, 8192)
+FOCAL_MAX_PX = 1.0e5  # focal lengths lie in (0, FOCAL_MAX_PX]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_SHOWN_NAMES = 3  # names listed in a one-line summary
 
 
 @dataclass(frozen=True)
@@ -140,32 +156,88 @@ class DatasetWriter:
 # ---- reading ------------------------------------------------------------------------------
 
 
+def _manifest_int(obj: dict[str, Any], key: str, name: str, path: Path, lo: int, hi: int) -> int:
+    value = obj.get(key)
+    if key not in obj:
+        raise ConfigError(str(path), name, f"missing (an integer in [{lo}, {hi}])")
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(str(path), name, f"{value!r} is not an integer in [{lo}, {hi}]")
+    if not lo <= value <= hi:
+        raise ConfigError(str(path), name, f"{value} is outside the allowed range [{lo}, {hi}]")
+    return value
+
+
+def _manifest_float(obj: dict[str, Any], key: str, name: str, path: Path, lo: float, hi: float,
+                    lo_open: bool = False) -> float:
+    allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}] px"
+    if key not in obj:
+        raise ConfigError(str(path), name, f"missing (a number in {allowed})")
+    value = obj[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(str(path), name, f"{value!r} is not a number in {allowed}")
+    number = float(value)
+    if not (math.isfinite(number) and (lo < number if lo_open else lo <= number) and number <= hi):
+        raise ConfigError(str(path), name, f"{number:g} is outside the allowed range {allowed}")
+    return number
+
+
 def read_manifest(root: Path) -> Manifest:
+    """The validated manifest of the dataset in ``root``; ConfigError (one line: the file, the key and the
+    allowed range) when it is missing, not a regular file, oversized, malformed or out of range."""
     path = root / "manifest.json"
     if not root.is_dir():
         raise ConfigError(str(root), "", "not a directory")
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise ConfigError(str(root), "manifest.json", "missing: not an autoski frames dataset")
+    data = read_input_bytes(path, MANIFEST_MAX_BYTES)
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raw = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(str(path), "", f"unreadable manifest: {exc}") from None
+    except RecursionError:
+        raise ConfigError(str(path), "", "unreadable manifest: nested too deeply") from None
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         raise ConfigError(str(path), "format", f"expected {FORMAT!r}")
     if raw.get("version") != VERSION:
         raise ConfigError(str(path), "version", f"{raw.get('version')!r}: this reader knows version {VERSION}")
     cam = raw.get("camera")
-    try:
-        assert isinstance(cam, dict)
-        manifest = Manifest(width_px=int(cam["width_px"]), height_px=int(cam["height_px"]), fx_px=float(cam["fx_px"]),
-                            fy_px=float(cam["fy_px"]), cx_px=float(cam["cx_px"]), cy_px=float(cam["cy_px"]),
-                            frames=int(raw["frames"]), raw=raw)
-    except (AssertionError, KeyError, TypeError, ValueError):
-        raise ConfigError(str(path), "camera", "needs width_px, height_px, fx_px, fy_px, cx_px, cy_px; "
-                          "and frames") from None
-    if manifest.width_px <= 0 or manifest.height_px <= 0 or manifest.frames < 0:
-        raise ConfigError(str(path), "camera", "image size and frame count must be positive")
-    return manifest
+    if not isinstance(cam, dict):
+        raise ConfigError(str(path), "camera", "missing: an object with width_px, height_px, fx_px, fy_px, cx_px, "
+                          "cy_px")
+    lo, hi = IMAGE_SIDE_RANGE_PX
+    width = _manifest_int(cam, "width_px", "camera.width_px", path, lo, hi)
+    height = _manifest_int(cam, "height_px", "camera.height_px", path, lo, hi)
+    return Manifest(
+        width_px=width, height_px=height,
+        fx_px=_manifest_float(cam, "fx_px", "camera.fx_px", path, 0.0, FOCAL_MAX_PX, lo_open=True),
+        fy_px=_manifest_float(cam, "fy_px", "camera.fy_px", path, 0.0, FOCAL_MAX_PX, lo_open=True),
+        cx_px=_manifest_float(cam, "cx_px", "camera.cx_px", path, 0.0, float(width)),
+        cy_px=_manifest_float(cam, "cy_px", "camera.cy_px", path, 0.0, float(height)),
+        frames=_manifest_int(raw, "frames", "frames", path, 0, MAX_FRAMES), raw=raw)
+
+
+def _names(indices: Iterable[int], total: int) -> str:
+    """``000085, 000086, 000087, ...``: the first few of ``total`` frame names."""
+    shown = [frame_name(i) for _, i in zip(range(_SHOWN_NAMES), indices)]
+    return ", ".join(shown) + (", ..." if total > len(shown) else "")
+
+
+def _numbered(folder: Path, suffix: str) -> set[int]:
+    """Indices of the ``NNNNNN<suffix>`` files in ``folder`` (none when it is not a folder)."""
+    out: set[int] = set()
+    for p in folder.glob(f"*{suffix}"):
+        stem = p.name[:-len(suffix)]
+        if len(stem) == 6 and stem.isascii() and stem.isdigit():
+            out.add(int(stem))
+    return out
+
+
+def _png_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's header, None when ``data`` does not start like a PNG."""
+    if len(data) < 24 or data[:8] != PNG_SIGNATURE or data[12:16] != b"IHDR":
+        return None
+    width, height = struct.unpack(">II", data[16:24])
+    return int(width), int(height)
 
 
 def _vec(value: Any, n: int, key: str) -> tuple[float, ...]:
@@ -173,6 +245,13 @@ def _vec(value: Any, n: int, key: str) -> tuple[float, ...]:
         raise ValueError(f"{key}: expected {n} numbers")
     out = tuple(float(v) for v in value)
     if not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{key}: not finite")
+    return out
+
+
+def _finite(value: Any, key: str) -> float:
+    out = float(value)
+    if not math.isfinite(out):
         raise ValueError(f"{key}: not finite")
     return out
 
@@ -193,69 +272,111 @@ def parse_label(data: Any) -> FrameLabel:
             if g["color"] not in ("red", "blue"):
                 raise ValueError(f"gates[{i}].color: {g['color']!r} is not red|blue")
             panels = tuple(_vec(b, 4, f"gates[{i}].panels_px") for b in g["panels_px"])
-            gates.append(GateLabel(gate_id=int(g["id"]), color=str(g["color"]), range_m=float(g["range_m"]),
+            gates.append(GateLabel(gate_id=int(g["id"]), color=str(g["color"]),
+                                   range_m=_finite(g["range_m"], f"gates[{i}].range_m"),
                                    poles=poles, panels_px=panels))  # type: ignore[arg-type]
         obstacles = tuple(
             ObstacleLabel(obstacle_id=int(o["id"]), kind=str(o["kind"]),
                           world_m=_vec(o["world_m"], 3, f"obstacles[{i}].world_m"),  # type: ignore[arg-type]
-                          radius_m=float(o["radius_m"]), box_px=_vec(o["box_px"], 4, f"obstacles[{i}].box_px"))  # type: ignore[arg-type]
+                          radius_m=_finite(o["radius_m"], f"obstacles[{i}].radius_m"),
+                          box_px=_vec(o["box_px"], 4, f"obstacles[{i}].box_px"))  # type: ignore[arg-type]
             for i, o in enumerate(data["obstacles"]))
         return FrameLabel(
-            t_s=float(data["t_s"]),
+            t_s=_finite(data["t_s"], "t_s"),
             camera_position_w_m=_vec(cam["position_m"], 3, "camera.position_m"),  # type: ignore[arg-type]
             camera_quaternion_w_xyzw=_vec(cam["quaternion_xyzw"], 4, "camera.quaternion_xyzw"),  # type: ignore[arg-type]
             camera_position_s_m=_vec(cam_s["position_m"], 3, "camera_s.position_m"),  # type: ignore[arg-type]
             camera_quaternion_s_xyzw=_vec(cam_s["quaternion_xyzw"], 4, "camera_s.quaternion_xyzw"),  # type: ignore[arg-type]
-            skier_x_m=float(sk["x_m"]), skier_y_m=float(sk["y_m"]), skier_heading_rad=float(sk["heading_rad"]),
+            skier_x_m=_finite(sk["x_m"], "skier.x_m"), skier_y_m=_finite(sk["y_m"], "skier.y_m"),
+            skier_heading_rad=_finite(sk["heading_rad"], "skier.heading_rad"),
             gates=tuple(gates), obstacles=obstacles)
     except KeyError as exc:
         raise ValueError(f"missing key {exc.args[0]!r}") from None
-    except (TypeError, AttributeError) as exc:
+    except (TypeError, AttributeError, OverflowError) as exc:  # OverflowError: int() of an infinite id
         raise ValueError(f"malformed: {exc}") from None
 
 
 class Dataset:
-    """A frames dataset on disk; ``frames()`` yields the good frames and collects the problems."""
+    """A frames dataset on disk; ``frames()`` yields the good frames and collects the problems.
+
+    ``warnings`` holds the one-line findings about the dataset as a whole (the manifest's frame count against
+    the files on disk), made once when it is opened."""
 
     def __init__(self, root: Path) -> None:
         self.root = root
         self.manifest = read_manifest(root)
         self.problems: list[FrameProblem] = []
+        self.warnings: list[str] = []
+        self._indices = self._check_frame_count()
+
+    def _check_frame_count(self) -> list[int]:
+        path = self.root / "manifest.json"
+        claimed = self.manifest.frames
+        on_disk = _numbered(self.root / "frames", ".png") | _numbered(self.root / "labels", ".json")
+        inside = sorted(i for i in on_disk if i < claimed)
+        beyond = sorted(i for i in on_disk if i >= claimed)
+        if claimed and not inside:
+            raise ConfigError(str(path), "frames", f"{claimed} claimed, but none of frames/000000.png .. "
+                              f"{frame_name(claimed - 1)}.png (or their labels) is on disk")
+        count = inside[-1] + 1 if inside else 0
+        if count < claimed:
+            self.warnings.append(
+                f"{path}: frames: {claimed} claimed, but the last frame on disk is {frame_name(count - 1)}: "
+                f"{claimed - count} frames from {frame_name(count)} on are not there "
+                f"({_names(range(count, claimed), claimed - count)}), evaluating {count}")
+        if beyond:
+            self.warnings.append(
+                f"{path}: frames: {claimed} claimed, but {len(beyond)} more frames are on disk past the claim "
+                f"({_names(beyond, len(beyond))}): ignored")
+        return list(range(count))
 
     def indices(self) -> list[int]:
-        names = {p.stem for p in (self.root / "frames").glob("*.png")} | \
-            {p.stem for p in (self.root / "labels").glob("*.json")}
-        found = sorted(int(n) for n in names if n.isdigit())
-        return sorted(set(found) | set(range(self.manifest.frames)))
+        """The frame numbers of the dataset: 0 up to the manifest's count (clamped to the files on disk)."""
+        return list(self._indices)
 
     def load(self, index: int) -> Frame | FrameProblem:
         name = frame_name(index)
         img_path = self.root / "frames" / f"{name}.png"
         lab_path = self.root / "labels" / f"{name}.json"
-        if not img_path.is_file():
+        if not img_path.exists():
             return FrameProblem(index, str(img_path), "missing frame")
-        if not lab_path.is_file():
+        if not lab_path.exists():
             return FrameProblem(index, str(lab_path), "missing label")
-        raw = np.fromfile(str(img_path), dtype=np.uint8)
-        bgr = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED) if raw.size else None
+        m = self.manifest
+        try:  # a PNG is at most about the raw size; twice that plus slack is generous
+            data = read_input_bytes(img_path, 6 * m.width_px * m.height_px + (1 << 20))
+        except ConfigError as exc:
+            return FrameProblem(index, str(img_path), exc.reason)
+        size = _png_size(data)
+        if size is None:
+            return FrameProblem(index, str(img_path), "corrupt or truncated image")
+        if size != (m.width_px, m.height_px):  # before decoding: a small file may claim a huge image
+            return FrameProblem(index, str(img_path), f"wrong size {size[0]}x{size[1]}, expected "
+                                f"{m.width_px}x{m.height_px}")
+        bgr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
         if bgr is None:
             return FrameProblem(index, str(img_path), "corrupt or truncated image")
         if bgr.ndim != 3 or bgr.shape[2] != 3 or bgr.dtype != np.uint8:
             return FrameProblem(index, str(img_path), f"not an 8-bit RGB image (shape {bgr.shape}, {bgr.dtype})")
-        if bgr.shape[:2] != (self.manifest.height_px, self.manifest.width_px):
+        if bgr.shape[:2] != (m.height_px, m.width_px):
             return FrameProblem(index, str(img_path), f"wrong size {bgr.shape[1]}x{bgr.shape[0]}, expected "
-                                f"{self.manifest.width_px}x{self.manifest.height_px}")
+                                f"{m.width_px}x{m.height_px}")
         try:
-            label = parse_label(json.loads(lab_path.read_text(encoding="utf-8")))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            text = read_input_bytes(lab_path, LABEL_MAX_BYTES).decode("utf-8")
+            label = parse_label(json.loads(text))
+        except ConfigError as exc:
+            return FrameProblem(index, str(lab_path), f"unreadable label: {exc.reason}")
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             return FrameProblem(index, str(lab_path), f"unreadable label: {exc}")
+        except RecursionError:
+            return FrameProblem(index, str(lab_path), "unreadable label: nested too deeply")
         except ValueError as exc:
             return FrameProblem(index, str(lab_path), f"broken label: {exc}")
         rgb: NDArray[np.uint8] = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
         return Frame(index=index, image=rgb, label=label)
 
     def frames(self) -> Iterator[Frame]:
-        for index in self.indices():
+        for index in self._indices:
             item = self.load(index)
             if isinstance(item, FrameProblem):
                 self.problems.append(item)

@@ -25,6 +25,8 @@ from autoski.config import SEED_MAX, ConfigError, fld, from_mapping, read_yaml, 
 from sim.terrain import SlopeSpec, Terrain
 
 COURSE_VERSION = 1
+MAX_NAME_CHARS = 120
+START_CLEARANCE_M = 1.0  # an obstacle disc keeps this far from the start point (the skis reach 0.5 m from it)
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,9 @@ class Course:
     finish_x_m: float = fld(190.0, lo=0.0, unit="m")
 
     def validate(self) -> None:
+        if not 1 <= len(self.name) <= MAX_NAME_CHARS or not self.name.isprintable():
+            raise ConfigError("", "name", f"must be 1 to {MAX_NAME_CHARS} printable characters "
+                              f"(got {len(self.name)} characters)")
         half = self.slope.width_m / 2.0
         if not 0.0 <= self.start.x_m < self.slope.length_m:
             raise ConfigError("", "start.x_m",
@@ -116,6 +121,10 @@ class Course:
         for i, o in enumerate(self.obstacles):
             if not 0.0 <= o.x_m <= self.slope.length_m or abs(o.y_m) > half:
                 raise ConfigError("", f"obstacles[{i}]", f"({o.x_m:g}, {o.y_m:g}) is outside the slope")
+            start_gap = math.hypot(o.x_m - self.start.x_m, o.y_m - self.start.y_m) - o.radius_m
+            if start_gap < START_CLEARANCE_M:
+                raise ConfigError("", f"obstacles[{i}]", f"reaches within {max(start_gap, 0.0):.2f} m of the start "
+                                  f"point (at least {START_CLEARANCE_M:g} m: the robot starts there)")
             for j, g in enumerate(self.gates):
                 for pole in g.poles():
                     if math.hypot(o.x_m - pole[0], o.y_m - pole[1]) < o.radius_m + 0.3:
@@ -129,6 +138,14 @@ class Course:
 
     def terrain(self, cell_m: float) -> Terrain:
         return Terrain(self.slope_spec(), cell_m, self.seed)
+
+
+def check_closed_loop_course(course: Course, source: str) -> None:
+    """Refuse (ConfigError naming ``source``) a course that a closed-loop run cannot be scored on: one without
+    gates would pass every one of its none (pass rate 1.0). An open-loop run on an empty slope stays valid."""
+    if not course.gates:
+        raise ConfigError(source, "gates", "a closed-loop run needs at least one gate (the course has none; "
+                          "use --open-loop to ski an empty slope)")
 
 
 def load_course(path: Path) -> Course:

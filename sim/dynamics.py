@@ -21,10 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 from numpy.typing import NDArray
 
 from autoski.config import Config
+from sim.bullet import pb
 from sim.messages import JointCommand
 from sim.robot_model import (
     ACTUATED,

@@ -26,10 +26,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as pb
 from numpy.typing import NDArray
 
 from autoski.config import Config
+from sim.bullet import pb
 from sim.course import Course
 from sim.robot_model import LINK_NAMES, RobotGeometry, robot_urdf
 from sim.terrain import Terrain

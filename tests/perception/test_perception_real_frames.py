@@ -308,11 +308,21 @@ def test_perceive_not_a_dataset_is_one_line_exit_2(tmp_path: Path, capsys: pytes
     assert exc.value.code == 2
 
 
-def test_perceive_min_f1_above_one_exits_1(recordings: list[Recording], tmp_path: Path,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_perceive_below_min_f1_exits_1(recordings: list[Recording], tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """A copy of a recording with the frames that show gates blacked out: those gates are missed, F1 < 1."""
+    root = tmp_path / "copy"
+    shutil.copytree(recordings[1].root, root)
+    blacked = 0
+    for label in sorted((root / "labels").glob("*.json")):
+        if json.loads(label.read_text(encoding="utf-8"))["gates"] and blacked < 5:
+            png = root / "frames" / f"{label.stem}.png"
+            cv2.imwrite(str(png), np.zeros_like(cv2.imread(str(png))))
+            blacked += 1
+    assert blacked == 5
     out = tmp_path / "r.json"
-    assert main(["perceive", str(recordings[1].root), "--report", str(out), "--min-f1", "1.01"]) == 1
+    assert main(["perceive", str(root), "--report", str(out), "--min-f1", "1.0"]) == 1
     rep = json.loads(out.read_text(encoding="utf-8"))
-    assert rep["passed"] is False and rep["min_f1"] == 1.01
+    assert rep["passed"] is False and rep["min_f1"] == 1.0
     assert "below --min-f1" in capsys.readouterr().err
-    assert math.isfinite(rep["f1"])
+    assert math.isfinite(rep["f1"]) and rep["f1"] < 1.0
