@@ -235,6 +235,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         passage_points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
     write_run(out, course, config, result, label=label, passage_points=passage_points)
     _print_summary(result.metrics, out)
+    if code == EXIT_INTERRUPTED:
+        sys.stderr.write("autoski: interrupted (the episode so far is kept)\n")
     return code
 
 
@@ -285,7 +287,7 @@ def cmd_frames_record(args: argparse.Namespace) -> int:
                             augment_kinds=kinds, coco=args.coco, progress=sys.stderr.isatty())
     print(f"{summary['frames_written']} frames ({summary['gate_labels']} gate labels) of {course.name} "
           f"written to {out}; run {summary['status']}")
-    return 0
+    return EXIT_INTERRUPTED if summary["status"] == "interrupted" else 0
 
 
 def cmd_course_generate(args: argparse.Namespace) -> int:
@@ -434,8 +436,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("autoski: interrupted\n")
         return EXIT_INTERRUPTED
-    if code == EXIT_INTERRUPTED:
-        sys.stderr.write("autoski: interrupted (the episode so far is kept)\n")
     return code
 
 

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from autoski.config import Config, to_mapping
-from autoski.runner import Driver, DriverInfo, run_episode
+from autoski.config import Config, to_mapping, write_text_atomic
+from autoski.runner import Driver, DriverInfo, EpisodeInterrupted, run_episode
 from perception.augment import augment
 from perception.dataset import DatasetWriter, frame_name
 from sim.course import Course
@@ -81,11 +81,14 @@ def record_frames(course: Course, config: Config, seed: int, out: Path, driver: 
                            "height": cam.height_px})
             annotations.extend(_coco_annotations(label, index, len(annotations) + 1))
 
-    result = run_episode(course, config, seed, driver, render=True, progress=progress, on_tick=on_tick,
-                         on_reset=lambda sim: sim_ref.__setitem__("sim", sim))
+    try:
+        result = run_episode(course, config, seed, driver, render=True, progress=progress, on_tick=on_tick,
+                             on_reset=lambda sim: sim_ref.__setitem__("sim", sim))
+    except EpisodeInterrupted as stop:  # Ctrl-C: the frames so far make a valid dataset (status interrupted)
+        result = stop.result
     writer.close()
     if coco:
-        (out / "coco.json").write_text(json.dumps({"images": images, "annotations": annotations,
-                                                   "categories": COCO_CATEGORIES}), encoding="utf-8")
+        write_text_atomic(out / "coco.json", json.dumps({"images": images, "annotations": annotations,
+                                                         "categories": COCO_CATEGORIES}))
     return {"frames_written": writer.count, "frames_rendered": seen["frames"], "gate_labels": seen["gate_labels"],
             "status": result.status.value}

@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import ConfigError, read_input_bytes
+from autoski.config import ConfigError, atomic_output, read_input_bytes, write_text_atomic
 
 FORMAT = "autoski-frames"
 VERSION = 1
@@ -140,17 +140,19 @@ class DatasetWriter:
     def add(self, rgb: NDArray[np.uint8], label: dict[str, Any]) -> int:
         index = self.count
         name = frame_name(index)
-        ok = cv2.imwrite(str(self.root / "frames" / f"{name}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        ok, png = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         if not ok:
-            raise OSError(f"cannot write {self.root / 'frames' / name}.png")
-        (self.root / "labels" / f"{name}.json").write_text(json.dumps(label, allow_nan=False), encoding="utf-8")
+            raise ValueError(f"cannot encode frame {name} as PNG")
+        # each file through a temporary name: a full disk leaves no truncated frame or label behind
+        with atomic_output(self.root / "frames" / f"{name}.png", "wb") as fh:
+            fh.write(png.tobytes())
+        write_text_atomic(self.root / "labels" / f"{name}.json", json.dumps(label, allow_nan=False))
         self.count += 1
         return index
 
     def close(self) -> None:
         data = {"format": FORMAT, "version": VERSION, **self.manifest, "frames": self.count}
-        (self.root / "manifest.json").write_text(json.dumps(data, indent=2, allow_nan=False) + "\n",
-                                                 encoding="utf-8")
+        write_text_atomic(self.root / "manifest.json", json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 # ---- reading ------------------------------------------------------------------------------

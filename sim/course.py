@@ -144,8 +144,8 @@ def check_closed_loop_course(course: Course, source: str) -> None:
     """Refuse (ConfigError naming ``source``) a course that a closed-loop run cannot be scored on: one without
     gates would pass every one of its none (pass rate 1.0). An open-loop run on an empty slope stays valid."""
     if not course.gates:
-        raise ConfigError(source, "gates", "a closed-loop run needs at least one gate (the course has none; "
-                          "use --open-loop to ski an empty slope)")
+        raise ConfigError(source, "gates", "a closed-loop episode needs at least one gate (the course has none: "
+                          "it would score a gate pass rate of 1.0; an open-loop run may ski an empty slope)")
 
 
 def load_course(path: Path) -> Course:

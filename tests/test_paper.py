@@ -1,6 +1,6 @@
 """The paper's experiment (section 4) with the full stack, gates known as in the paper's simulation (oracle
 perception): the controlled torso, skiing the locked run's line again, keeps a higher minimum stability index
-than the locked one on the same turns (tracks within 0.5 m), and in the first two turns of the locked run the
+than the locked one on the same turns (tracks within 1 m), and in the first two turns of the locked run the
 outer ski almost loses contact (under 10 % of the load), as the paper saw. The second run's guidance
 (``TrackReplay``) is checked alone against a kinematic skier with the skis' curvature response."""
 
@@ -16,12 +16,13 @@ import pytest
 
 from autoski.autonomy import ReferenceTrack
 from autoski.config import Config, replace_path
+from autoski.courses import shipped_courses
 from autoski.paper import run_paper
 from autoski.trace import COLUMNS, TraceRow, trace_row
 from perception.messages import Pose2D
 from sim.course import load_course
 
-COURSE = Path(__file__).resolve().parent.parent / "courses" / "paper.yaml"
+COURSE = shipped_courses()["paper"]
 
 
 def test_paper_locked_vs_controlled(tmp_path: Path) -> None:
@@ -29,8 +30,11 @@ def test_paper_locked_vs_controlled(tmp_path: Path) -> None:
                      progress=False)
     print(json.dumps(comp, indent=1))
     assert comp["status"] == {"locked": "finished", "controlled": "finished"}
-    assert comp["min_stability_index"]["controlled"] > comp["min_stability_index"]["locked"]
-    assert comp["max_track_deviation_m"] <= 0.5
+    # The paper's claims with margins over the spread measured on episode seeds 0-4 and starts moved by
+    # +-1e-12 m (what another CPU does to a closed loop): least index 0.10-0.22 locked, 0.40-0.42 controlled;
+    # tracks 0.10-0.66 m apart (the same turns: gates 12 m apart, 4 m wide); outer ski 3.2-6.0 % locked.
+    assert comp["min_stability_index"]["controlled"] > comp["min_stability_index"]["locked"] + 0.1
+    assert comp["max_track_deviation_m"] <= 1.0
     assert comp["outer_ski_min_load_fraction_first_turns"]["locked"] < 0.1
     assert comp["gates_passed"]["locked"] == comp["gates_passed"]["controlled"] == comp["gates_total"]
     # speed from 2 m/s to about 5 m/s, as in the paper

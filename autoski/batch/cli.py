@@ -1,7 +1,10 @@
 """The command group of batch regressions: ``autoski batch``, ``autoski compare``, ``autoski report``.
 
 Registered through ``autoski.cli._COMMAND_MODULES``; handlers return the exit code and raise
-``ConfigError`` for bad input (one line, exit 2). Heavy imports happen inside the handlers.
+``ConfigError`` for bad input (one line, exit 2). An I/O failure while a command runs (an ``OSError``, an
+``sqlite3.OperationalError``: disk full, unable to open the database file, a read-only store) is one line
+naming the file and the reason, exit ``EXIT_IO_ERROR`` (74); what was committed or written before stays.
+Heavy imports happen inside the handlers.
 """
 
 from __future__ import annotations
@@ -10,25 +13,28 @@ import argparse
 import json
 import os
 import re
+import sqlite3
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from autoski.config import ConfigError
+from autoski.batch.files import io_failure
+from autoski.config import EXIT_IO_ERROR, SEED_MAX, ConfigError
 
 EXIT_REGRESSION = 1
 EXIT_INTERRUPTED = 130
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.@+-]{0,99}")
-SEED_MAX = 2**31 - 1
+_SEED_RANGE = f"course seeds A to B-1 must lie in [0, {SEED_MAX}], so 0 <= A < B <= {SEED_MAX + 1}"
 
 
 def _seeds(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", text)
+    match = re.fullmatch(r"\s*([-+]?\d+)\s*:\s*([-+]?\d+)\s*", text)
     if match is None:
         raise ConfigError("--seeds", "--seeds", f"{text!r}: expected A:B (course seeds A to B-1), e.g. 0:20")
     a, b = int(match.group(1)), int(match.group(2))
     if not 0 <= a < b <= SEED_MAX + 1:
-        raise ConfigError("--seeds", "--seeds", f"{text!r}: need 0 <= A < B <= {SEED_MAX + 1}")
+        raise ConfigError("--seeds", "--seeds", f"{text!r}: {_SEED_RANGE}")
     if b - a > 100000:
         raise ConfigError("--seeds", "--seeds", f"{text!r}: at most 100000 courses")
     return a, b
@@ -47,8 +53,25 @@ def _int_range(value: int, flag: str, lo: int, hi: int) -> int:
     return value
 
 
+def _io_guarded(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """``handler`` with an I/O failure turned into one line on stderr (the file, the reason) and exit 74."""
+
+    def guarded(args: argparse.Namespace) -> int:
+        try:
+            return handler(args)
+        except (OSError, sqlite3.OperationalError) as exc:
+            sys.stderr.write(f"autoski: error: {io_failure(exc, getattr(args, 'db', None))}\n")
+            return EXIT_IO_ERROR
+
+    guarded.__name__ = handler.__name__
+    guarded.__doc__ = handler.__doc__
+    return guarded
+
+
+@_io_guarded
 def cmd_batch(args: argparse.Namespace) -> int:
     from autoski.batch.backends import make_backend
+    from autoski.batch.lock import batch_lock
     from autoski.batch.matrix import load_matrix
     from autoski.batch.plan import CourseEntry, build_plan, course_files, generated_courses
     from autoski.batch.runner import run_batch
@@ -87,11 +110,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
     plan = build_plan(name, courses, matrix, runs_dir, generator)
     backend = make_backend(args.backend, jobs=jobs, timeout_s=args.timeout, retries=retries, address=args.address)
     db = Path(args.db)
-    with ResultStore(db) as store:
-        print(f"batch {name}: {len(courses)} courses x {len(matrix.variants)} variants = {len(plan.tasks)} episodes "
-              f"on {args.backend} ({jobs} jobs); results in {db}", file=sys.stderr)
+    # one run per store and batch name: a second one is refused before it opens the store
+    with batch_lock(db, name), ResultStore(db) as store:
+        if not args.quiet:
+            print(f"batch {name}: {len(courses)} courses x {len(matrix.variants)} variants = {len(plan.tasks)} "
+                  f"episodes on {args.backend} ({jobs} jobs); results in {db}", file=sys.stderr)
         try:
-            summary = run_batch(plan, store, backend, retry_errors=args.retry_errors, progress=not args.quiet)
+            summary = run_batch(plan, store, backend, retry_errors=args.retry_errors, progress=not args.quiet,
+                                lock=False)
         except KeyboardInterrupt:
             stored = store.count(name)
             print(f"batch {name} interrupted: {stored} of {len(plan.tasks)} episodes stored in {db}; run the same "
@@ -103,27 +129,33 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+@_io_guarded
 def cmd_compare(args: argparse.Namespace) -> int:
     from autoski.batch.compare import compare_batches, comparison_json, format_comparison, load_tolerances
+    from autoski.batch.files import write_output_text
     from autoski.batch.store import ResultStore
 
     tolerances = load_tolerances(Path(args.tolerances) if args.tolerances else None)
     if args.top < 0:
         raise ConfigError("--top", "--top", f"{args.top} is outside the allowed range [0, inf)")
+    out = Path(args.json) if args.json else None
+    if out is not None:  # checked before the comparison: bad input is refused before anything is printed
+        if out.exists() and not out.is_file():
+            raise ConfigError(str(out), "--json", "exists and is not a file")
+        if out.exists() and not args.force:
+            raise ConfigError(str(out), "--json", "exists (use --force to overwrite)")
     with ResultStore(Path(args.db), create=False) as store:
         comparison = compare_batches(store, args.base, args.new, tolerances)
     print(format_comparison(comparison, top=args.top, all_pairs=args.all))
-    if args.json:
-        out = Path(args.json)
-        if out.exists() and not args.force:
-            raise ConfigError(str(out), "--json", "exists (use --force to overwrite)")
+    if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(comparison_json(comparison), indent=2) + "\n", encoding="utf-8")
+        write_output_text(out, json.dumps(comparison_json(comparison), indent=2) + "\n")
     return EXIT_REGRESSION if comparison.regressed else 0
 
 
+@_io_guarded
 def cmd_report(args: argparse.Namespace) -> int:
-    from autoski.batch.report import export_parquet, missing_parquet_packages, report_batch
+    from autoski.batch.report import export_parquet, missing_parquet_packages, parquet_missing_reason, report_batch
     from autoski.batch.store import ResultStore
 
     if args.out is None and args.parquet is None:
@@ -138,8 +170,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     if parquet is not None:
         missing = missing_parquet_packages()
         if missing:
-            raise ConfigError(str(parquet), "--parquet", f"needs pandas and pyarrow; not installed: "
-                              f"{', '.join(missing)} (pip install pandas pyarrow)")
+            raise ConfigError(str(parquet), "--parquet", parquet_missing_reason(missing))
+        if parquet.exists() and not parquet.is_file():
+            raise ConfigError(str(parquet), "--parquet", "exists and is not a file")
         if parquet.exists() and not args.force:
             raise ConfigError(str(parquet), "--parquet", "exists (use --force to overwrite)")
     with ResultStore(Path(args.db), create=False) as store:
@@ -177,7 +210,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser],
     b.add_argument("--retries", type=int, default=1, metavar="N",
                    help="reruns of an episode whose worker died (default 1)")
     b.add_argument("--retry-errors", action="store_true", help="on resume, rerun stored error/timeout episodes too")
-    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--quiet", action="store_true", help="no start line and no progress bar (stderr: errors only)")
     b.set_defaults(func=cmd_batch)
 
     c = subparsers.add_parser("compare", help="compare batch NEW against batch BASE; exit 1 on a regression")
@@ -195,6 +228,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser],
     r.add_argument("name", metavar="NAME", help="batch name")
     r.add_argument("--db", required=True, metavar="FILE", help="SQLite results store")
     r.add_argument("--out", metavar="DIR", help="report directory (index.html and PNG plots)")
-    r.add_argument("--parquet", metavar="FILE", help="export the episodes to Parquet (needs pandas, pyarrow)")
+    r.add_argument("--parquet", metavar="FILE", help="export the episodes to Parquet (needs the parquet extra: "
+                   "pip install -e '.[parquet]')")
     r.add_argument("--force", action="store_true", help="overwrite an existing report or Parquet file")
     r.set_defaults(func=cmd_report)

@@ -3,7 +3,8 @@
 Episodes pair by (course hash, variant name): the same course skied with the same variant (and so the
 same episode seed) in both batches. For each metric the paired values give the base and new means and
 the mean paired difference (new - base), each with a percentile bootstrap interval (resampling the
-pairs, one seeded ``numpy`` Generator per metric).
+pairs, one seeded ``numpy`` Generator per metric). A pair with an ``interrupted`` episode (stopped by
+the user: no result) enters no metric; the comparison counts such pairs.
 
 A tracked metric **regresses** when its mean paired difference is worse than its tolerance (absolute,
 or relative to the base mean) *and* the whole confidence interval of the difference lies on the worse
@@ -14,12 +15,16 @@ file overrides them):
 | --- | --- | --- |
 | gate_pass_rate | higher | 0.02 (absolute) |
 | finish_rate (status finished: 1, else 0) | higher | 0.02 |
-| fall_rate (fell: 1, else 0) | lower | 0.02 |
+| fall_rate (status fell: 1, else 0; leaving the slope is not a fall) | lower | 0.02 |
+| off_course_rate (status off_course: 1, else 0) | lower | 0.02 |
 | error_rate (error, or a worker that died or hung: 1) | lower | 0.0 |
 | min_stability_index | higher | 0.05 |
 | finish_time_s (pairs finished in both) | lower | 5 % of the base mean |
 | perception_error_m (perception.track_position_error_median_m) | lower | 0.05 m |
 | real_time_factor | higher | 50 % of the base mean (machine-dependent) |
+
+Statuses are counted as ``episode.counted_status`` gives them: an episode of an older store saved as
+``fell`` because it left the slope counts as ``off_course``.
 
 Tolerances file (YAML, safe-loaded)::
 
@@ -43,8 +48,9 @@ from typing import Any
 
 import numpy as np
 
+from autoski.batch.episode import counted_status
 from autoski.batch.store import EpisodeRecord, ResultStore
-from autoski.config import ConfigError, read_yaml
+from autoski.config import SEED_MAX, ConfigError, read_yaml
 
 TOLERANCES_VERSION = 1
 
@@ -61,6 +67,10 @@ def _has_metrics(ep: EpisodeRecord) -> bool:
     return not ep.failure
 
 
+def _status(ep: EpisodeRecord) -> str:
+    return counted_status(ep.status, ep.metrics)
+
+
 def _gate_pass_rate(ep: EpisodeRecord) -> float | None:
     return _num(ep.metrics.get("gate_pass_rate")) if _has_metrics(ep) else None
 
@@ -70,7 +80,11 @@ def _finish_rate(ep: EpisodeRecord) -> float | None:
 
 
 def _fall_rate(ep: EpisodeRecord) -> float | None:
-    return (1.0 if ep.metrics.get("fell") else 0.0) if _has_metrics(ep) else None
+    return (1.0 if _status(ep) == "fell" else 0.0) if _has_metrics(ep) else None
+
+
+def _off_course_rate(ep: EpisodeRecord) -> float | None:
+    return (1.0 if _status(ep) == "off_course" else 0.0) if _has_metrics(ep) else None
 
 
 def _error_rate(ep: EpisodeRecord) -> float | None:
@@ -96,8 +110,8 @@ def _rtf(ep: EpisodeRecord) -> float | None:
 
 _EXTRACT: dict[str, Callable[[EpisodeRecord], float | None]] = {
     "gate_pass_rate": _gate_pass_rate, "finish_rate": _finish_rate, "fall_rate": _fall_rate,
-    "error_rate": _error_rate, "min_stability_index": _min_stability, "finish_time_s": _finish_time,
-    "perception_error_m": _perception_error, "real_time_factor": _rtf,
+    "off_course_rate": _off_course_rate, "error_rate": _error_rate, "min_stability_index": _min_stability,
+    "finish_time_s": _finish_time, "perception_error_m": _perception_error, "real_time_factor": _rtf,
 }
 
 
@@ -117,6 +131,7 @@ DEFAULT_METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("gate_pass_rate", True, 0.02),
     MetricSpec("finish_rate", True, 0.02),
     MetricSpec("fall_rate", False, 0.02),
+    MetricSpec("off_course_rate", False, 0.02),
     MetricSpec("error_rate", False, 0.0),
     MetricSpec("min_stability_index", True, 0.05),
     MetricSpec("finish_time_s", False, 0.05, relative=True),
@@ -162,7 +177,7 @@ def load_tolerances(path: Path | None) -> Tolerances:
     confidence = _number(data.get("confidence", defaults.confidence), source, "confidence", 0.5, 0.999)
     samples = int(_number(data.get("bootstrap_samples", defaults.bootstrap_samples), source, "bootstrap_samples",
                           100, 100000, integer=True))
-    seed = int(_number(data.get("seed", defaults.seed), source, "seed", 0, 2**31 - 1, integer=True))
+    seed = int(_number(data.get("seed", defaults.seed), source, "seed", 0, SEED_MAX, integer=True))
     specs = {m.name: m for m in DEFAULT_METRICS}
     metrics = data.get("metrics") or {}
     if not isinstance(metrics, Mapping):
@@ -234,6 +249,7 @@ class Comparison:
     unmatched_new: int
     metrics: tuple[MetricComparison, ...]
     tolerances: Tolerances
+    interrupted: int = 0  # pairs left out of every metric: an episode of the pair was interrupted
 
     @property
     def regressions(self) -> list[MetricComparison]:
@@ -285,10 +301,11 @@ def compare_episodes(base_name: str, base: Sequence[EpisodeRecord], new_name: st
     base_by_key = {ep.key: ep for ep in base}
     new_by_key = {ep.key: ep for ep in new}
     keys = [k for k in base_by_key if k in new_by_key]
+    scored = [k for k in keys if "interrupted" not in (_status(base_by_key[k]), _status(new_by_key[k]))]
     results: list[MetricComparison] = []
     for index, spec in enumerate(tol.metrics):
         pairs: list[PairDiff] = []
-        for k in keys:
+        for k in scored:
             b, n = base_by_key[k], new_by_key[k]
             vb, vn = spec.value(b), spec.value(n)
             if vb is not None and vn is not None:
@@ -296,7 +313,8 @@ def compare_episodes(base_name: str, base: Sequence[EpisodeRecord], new_name: st
         results.append(_metric(spec, pairs, tol, index))
     return Comparison(base=base_name, new=new_name, base_episodes=len(base), new_episodes=len(new),
                       matched=len(keys), unmatched_base=len(base_by_key) - len(keys),
-                      unmatched_new=len(new_by_key) - len(keys), metrics=tuple(results), tolerances=tol)
+                      unmatched_new=len(new_by_key) - len(keys), metrics=tuple(results), tolerances=tol,
+                      interrupted=len(keys) - len(scored))
 
 
 def compare_batches(store: ResultStore, base: str, new: str, tolerances: Tolerances | None = None) -> Comparison:
@@ -330,7 +348,8 @@ def format_comparison(c: Comparison, top: int = 5, all_pairs: bool = False) -> s
     pct = round(100 * c.tolerances.confidence)
     lines = [f"compare {c.base} ({c.base_episodes} episodes) -> {c.new} ({c.new_episodes} episodes): {c.matched} "
              f"paired by course hash + variant, {c.unmatched_base} only in {c.base}, {c.unmatched_new} only in "
-             f"{c.new}; {pct}% bootstrap intervals ({c.tolerances.bootstrap_samples} resamples)"]
+             f"{c.new}; {pct}% bootstrap intervals ({c.tolerances.bootstrap_samples} resamples)"
+             + (f"; {c.interrupted} pairs with an interrupted episode left out" if c.interrupted else "")]
     header = ("metric", "pairs", f"base mean [{pct}% CI]", f"new mean [{pct}% CI]", f"new - base [{pct}% CI]",
               "tolerance", "verdict")
     rows = [header]
@@ -367,6 +386,7 @@ def comparison_json(c: Comparison) -> dict[str, Any]:
     return {
         "base": c.base, "new": c.new, "base_episodes": c.base_episodes, "new_episodes": c.new_episodes,
         "matched": c.matched, "unmatched_base": c.unmatched_base, "unmatched_new": c.unmatched_new,
+        "interrupted": c.interrupted,
         "confidence": c.tolerances.confidence, "bootstrap_samples": c.tolerances.bootstrap_samples,
         "seed": c.tolerances.seed, "regressed": c.regressed,
         "metrics": [{

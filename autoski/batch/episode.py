@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from autoski.config import SEED_MAX
+
 # how an episode that produced no metrics of its own ended (column ``failure`` of the store)
 FAILURE_EXCEPTION = "exception"  # the episode function raised
 FAILURE_WORKER_DIED = "worker_died"  # the process running it exited (crash, os._exit, OOM kill)
@@ -33,7 +35,17 @@ FAILURE_WALL_TIMEOUT = "wall_timeout"  # it ran past the per-episode wall-clock 
 # metrics that depend on the machine and its load, not only on (course, config, seed)
 NONDETERMINISTIC_METRICS = frozenset({"wall_time_s", "real_time_factor", "perception.ms_per_update"})
 
-SEED_MAX = 2**31 - 1
+# the statuses an episode ends with (sim.messages.EpisodeStatus values), in the order tables show them
+STATUSES = ("finished", "fell", "off_course", "timeout", "interrupted", "error")
+OFF_COURSE_REASON = "left the slope"  # the end reason of an off-course episode (stored as "fell" before)
+
+
+def counted_status(status: str, metrics: Mapping[str, Any]) -> str:
+    """The status an episode is counted under: ``status``, except that an episode stored as ``fell`` because it
+    left the slope (stores written before the status ``off_course`` existed) counts as ``off_course``."""
+    if status == "fell" and metrics.get("end_reason") == OFF_COURSE_REASON:
+        return "off_course"
+    return status
 
 
 def plain(obj: Any) -> Any:
@@ -65,7 +77,8 @@ def content_hash(obj: Any) -> str:
 
 def episode_seed(run_seed: int, course_key: str, variant_name: str) -> int:
     """The episode's seed from the config's ``run.seed``, the course (``seed:N`` or the course hash) and
-    the variant: the same triple gives the same seed in any process, on any machine."""
+    the variant: the same triple gives the same seed in any process, on any machine. It lies in
+    [0, SEED_MAX - 1], inside the one seed range (``autoski.config.check_seed``)."""
     digest = hashlib.sha256(f"autoski-batch|{run_seed}|{course_key}|{variant_name}".encode()).digest()
     return int.from_bytes(digest[:8], "big") % SEED_MAX
 
@@ -108,7 +121,7 @@ class EpisodeTask:
 
 @dataclass
 class EpisodeOutcome:
-    status: str  # finished | fell | timeout | error
+    status: str  # one of STATUSES
     metrics: dict[str, Any]
     error: str = ""
     failure: str = ""  # "" or one of FAILURE_*

@@ -16,7 +16,7 @@ from typing import Any
 from autoski.batch.episode import EpisodeTask, content_hash, episode_seed
 from autoski.batch.matrix import Matrix
 from autoski.config import ConfigError, replace_path, to_mapping
-from sim.course import Course, GeneratorSpec, generate_course, load_course
+from sim.course import Course, GeneratorSpec, check_closed_loop_course, generate_course, load_course
 
 PLAN_VERSION = 1
 
@@ -47,7 +47,8 @@ def generated_courses(start: int, stop: int, spec: GeneratorSpec) -> list[Course
 
 
 def course_files(directory: Path) -> list[CourseEntry]:
-    """Every ``*.yaml`` / ``*.yml`` course file in ``directory`` (sorted by name); each one validated."""
+    """Every ``*.yaml`` / ``*.yml`` course file in ``directory`` (sorted by name); each one validated, and
+    refused when a closed-loop batch cannot score it (``sim.course.check_closed_loop_course``)."""
     if not directory.is_dir():
         raise ConfigError(str(directory), "--courses", "is not a directory")
     files = sorted([*directory.glob("*.yaml"), *directory.glob("*.yml")])
@@ -56,7 +57,9 @@ def course_files(directory: Path) -> list[CourseEntry]:
     entries: list[CourseEntry] = []
     seen: dict[str, Path] = {}
     for path in files:
-        entry = _entry(f"file:{path.stem}", load_course(path), None)
+        course = load_course(path)
+        check_closed_loop_course(course, str(path))
+        entry = _entry(f"file:{path.stem}", course, None)
         if entry.hash in seen:
             raise ConfigError(str(path), "--courses", f"is the same course as {seen[entry.hash].name}")
         seen[entry.hash] = path
@@ -84,7 +87,10 @@ def run_dir_for(runs_dir: Path, batch: str, course_key: str, course_hash: str, v
 
 def build_plan(name: str, courses: list[CourseEntry], matrix: Matrix, runs_dir: Path | None = None,
                generator: dict[str, Any] | None = None) -> BatchPlan:
-    """Every course with every variant (course-major order)."""
+    """Every course with every variant (course-major order); a course a closed-loop batch cannot score is a
+    ``ConfigError`` (``sim.course.check_closed_loop_course``)."""
+    for c in courses:
+        check_closed_loop_course(c.course, f"course {c.key}")
     tasks: list[EpisodeTask] = []
     variants_json: list[dict[str, Any]] = []
     hashes = {v.name: content_hash(to_mapping(v.config)) for v in matrix.variants}

@@ -3,7 +3,14 @@ episode export to Parquet.
 
 Plots: mean gate pass rate by variant (with bootstrap 95 % intervals), the distribution of the minimum
 stability index by variant, the finish times by variant. Failures (not finished, a gate missed, an
-obstacle hit) link to their run directories when the batch was run with ``--runs-dir``.
+obstacle hit) link to their run directories when the batch was run with ``--runs-dir``. Statuses are
+counted apart (``off_course`` is not ``fell``; ``episode.counted_status``). Every file is written through
+``files.output_file`` (never half-written under its final name).
+
+The Parquet export has a fixed schema: each column's Arrow type follows from its declared SQL type in the
+store (``INTEGER`` int64, ``REAL`` float64, ``TEXT`` string; the column ``batch`` first), never from the
+values, so that the exports of any two batches of a store read as one dataset (``pyarrow.dataset``) even
+where a column holds only NULL in one of them.
 """
 
 from __future__ import annotations
@@ -25,11 +32,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from autoski.batch.compare import bootstrap_intervals
-from autoski.batch.episode import is_failure
+from autoski.batch.episode import STATUSES, counted_status, is_failure
+from autoski.batch.files import output_file, write_output_text
 from autoski.batch.store import BatchRecord, EpisodeRecord, ResultStore
 from autoski.config import ConfigError
 
 PLOTS = ("pass_rate_by_variant.png", "stability.png", "finish_times.png")
+PARQUET_PACKAGES = ("pyarrow",)
+PARQUET_INSTALL = "pip install -e '.[parquet]'"
+# the Arrow type of each declared SQL type of the store (``PRAGMA table_info``); anything else is text
+_ARROW_TYPES = {"INTEGER": "int64", "REAL": "float64", "TEXT": "string"}
 
 
 def _num(value: Any) -> float | None:
@@ -47,6 +59,14 @@ def _by_variant(episodes: Sequence[EpisodeRecord]) -> dict[str, list[EpisodeReco
 
 def _labels(names: Sequence[str]) -> list[str]:
     return [n if len(n) <= 60 else n[:57] + "..." for n in names]
+
+
+def _save(fig: Any, out: Path) -> None:
+    try:
+        with output_file(out, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> None:
@@ -77,8 +97,7 @@ def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> Non
     ax.set_xlabel("mean gate pass rate (95% bootstrap interval)")
     ax.set_title("gate pass rate by variant")
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
 
 
 def _distribution_plot(groups: Mapping[str, list[EpisodeRecord]], key: str, xlabel: str, title: str,
@@ -108,8 +127,7 @@ def _distribution_plot(groups: Mapping[str, list[EpisodeRecord]], key: str, xlab
     ax.set_xlabel(xlabel)
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
 
 
 def _cell(value: Any) -> str:
@@ -139,16 +157,27 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return f"<table>\n<tr>{head}</tr>\n{body}\n</table>"
 
 
+def _status(ep: EpisodeRecord) -> str:
+    return counted_status(ep.status, ep.metrics)
+
+
+SUMMARY_HEADER = ("variant", "episodes", *(s.replace("_", " ") for s in STATUSES), "other", "mean gate pass rate",
+                  "min stability index", "median finish time [s]")
+
+
 def _summary_rows(groups: Mapping[str, list[EpisodeRecord]]) -> list[list[str]]:
+    """One row per variant: episodes, the count of each status (``SUMMARY_HEADER``), pass rate, stability,
+    finish time."""
     rows: list[list[str]] = []
     for name, eps in groups.items():
         rates = [v for v in (_num(e.metrics.get("gate_pass_rate")) for e in eps) if v is not None]
         stab = [v for v in (_num(e.metrics.get("min_stability_index")) for e in eps) if v is not None]
         times = [v for v in (_num(e.metrics.get("finish_time_s")) for e in eps if e.status == "finished")
                  if v is not None]
-        rows.append([html.escape(name), str(len(eps)), str(sum(e.status == "finished" for e in eps)),
-                     str(sum(e.status == "fell" for e in eps)), str(sum(e.status == "timeout" for e in eps)),
-                     str(sum(e.status == "error" for e in eps)),
+        statuses = [_status(e) for e in eps]
+        counts = [str(statuses.count(k)) for k in STATUSES]
+        other = str(sum(st not in STATUSES for st in statuses))
+        rows.append([html.escape(name), str(len(eps)), *counts, other,
                      _cell(float(np.mean(rates))) if rates else "-", _cell(float(np.min(stab))) if stab else "-",
                      _cell(float(np.median(times))) if times else "-"])
     return rows
@@ -171,11 +200,11 @@ def write_report(batch: BatchRecord, episodes: Sequence[EpisodeRecord], out: Pat
         if not reason and ep.metrics.get("gates_missed"):
             reason = f"missed gates {ep.metrics.get('gates_missed')}"
         fail_rows.append([html.escape(ep.course_key), html.escape(ep.course_name), html.escape(ep.variant_name),
-                          str(ep.seed), html.escape(ep.status + (f" ({ep.failure})" if ep.failure else "")), gates,
+                          str(ep.seed), html.escape(_status(ep) + (f" ({ep.failure})" if ep.failure else "")), gates,
                           _cell(ep.metrics.get("obstacle_collisions")), _cell(reason), _link(ep.run_dir, out)])
     counts: dict[str, int] = defaultdict(int)
     for ep in episodes:
-        counts[ep.status] += 1
+        counts[_status(ep)] += 1
     status_text = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"
     versions = sorted({ep.code_version for ep in episodes}) or [batch.code_version]
     meta = [["batch", html.escape(batch.name)], ["results store", html.escape(str(db))],
@@ -201,8 +230,7 @@ img {{ max-width: 100%; display: block; margin: 1em 0; }}
 <h1>Batch {html.escape(batch.name)}</h1>
 {_table(["", ""], meta)}
 <h2>By variant</h2>
-{_table(["variant", "episodes", "finished", "fell", "timeout", "error", "mean gate pass rate",
-         "min stability index", "median finish time [s]"], _summary_rows(groups))}
+{_table(SUMMARY_HEADER, _summary_rows(groups))}
 <h2>Plots</h2>
 <img src="{PLOTS[0]}" alt="gate pass rate by variant">
 <img src="{PLOTS[1]}" alt="stability distribution">
@@ -213,7 +241,7 @@ img {{ max-width: 100%; display: block; margin: 1em 0; }}
 </body></html>
 """
     index = out / "index.html"
-    index.write_text(page, encoding="utf-8")
+    write_output_text(index, page)
     return index
 
 
@@ -223,18 +251,56 @@ def report_batch(store: ResultStore, name: str, out: Path) -> Path:
 
 
 def missing_parquet_packages() -> list[str]:
-    return [p for p in ("pandas", "pyarrow") if importlib.util.find_spec(p) is None]
+    """The packages the Parquet export needs that are not installed (the ``parquet`` extra)."""
+    return [p for p in PARQUET_PACKAGES if importlib.util.find_spec(p) is None]
+
+
+def parquet_missing_reason(missing: Sequence[str]) -> str:
+    return f"needs {', '.join(PARQUET_PACKAGES)}; not installed: {', '.join(missing)} ({PARQUET_INSTALL})"
+
+
+def export_columns(column_types: Mapping[str, str]) -> list[tuple[str, str]]:
+    """(column, Arrow type name) of the export: ``batch`` (string), then every store column by its SQL type."""
+    return [("batch", "string"), *((n, _ARROW_TYPES.get(t, "string")) for n, t in column_types.items())]
+
+
+def arrow_schema(pa: Any, column_types: Mapping[str, str]) -> Any:
+    """The fixed Arrow schema of the export (``export_columns``)."""
+    return pa.schema([pa.field(n, getattr(pa, kind)()) for n, kind in export_columns(column_types)])
+
+
+def _column_value(value: Any, arrow_type: str, path: Path, column: str, row: Mapping[str, Any]) -> Any:
+    """``value`` as the column's type (SQLite keeps what it is given: an integral REAL in an INTEGER column, a
+    number in a TEXT one); a value that does not fit is a ``ConfigError`` naming the column and the episode."""
+    if value is None:
+        return None
+    if arrow_type == "string":
+        return value if isinstance(value, str) else str(value)
+    if arrow_type == "int64" and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if arrow_type == "float64" and isinstance(value, int):
+        return float(value)
+    if isinstance(value, (int, float)) and (arrow_type == "int64") == isinstance(value, int):
+        return value
+    raise ConfigError(str(path), column, f"{value!r} of episode {row.get('course_key')} / {row.get('variant_name')} "
+                      f"is not of the column's type {arrow_type} (the metric changed type within the store)")
 
 
 def export_parquet(store: ResultStore, name: str, path: Path) -> int:
-    """Every episode of the batch (all store columns) to a Parquet file; returns the row count."""
+    """Every episode of the batch (all store columns, the fixed schema of ``arrow_schema``) to a Parquet file;
+    returns the row count."""
     missing = missing_parquet_packages()
     if missing:
-        raise ConfigError(str(path), "--parquet", f"needs pandas and pyarrow; not installed: {', '.join(missing)} "
-                          "(pip install pandas pyarrow)")
-    pd: Any = importlib.import_module("pandas")
+        raise ConfigError(str(path), "--parquet", parquet_missing_reason(missing))
+    pa: Any = importlib.import_module("pyarrow")
+    pq: Any = importlib.import_module("pyarrow.parquet")
+    column_types = store.episode_column_types()
+    schema = arrow_schema(pa, column_types)
     rows = store.episode_rows(name)
-    frame = pd.DataFrame(rows)
+    columns = [pa.array([_column_value(r.get(n), kind, store.path, n, r) for r in rows], type=getattr(pa, kind)())
+               for n, kind in export_columns(column_types)]
+    table = pa.Table.from_arrays(columns, schema=schema)
     path.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_parquet(path, engine="pyarrow", index=False)
+    with output_file(path, "wb") as fh:
+        pq.write_table(table, fh)
     return len(rows)

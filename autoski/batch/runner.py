@@ -1,19 +1,24 @@
 """A batch plan through a backend into the results store, with a progress bar.
 
-``run_batch`` opens (or resumes) the batch in the store, skips every episode already stored (optionally
-rerunning those that ended in ``error`` or ``timeout`` with ``retry_errors``), runs the rest on the backend
-and commits each outcome the moment it arrives. The episode function is a parameter (tests inject faults
+``run_batch`` takes the batch's lock (``lock.batch_lock``: one run per store and batch name at a time),
+opens (or resumes) the batch in the store, skips every episode already stored (rerunning those stored as
+``interrupted``, and with ``retry_errors`` those that ended in ``error`` or ``timeout``), runs the rest on the
+backend and commits each outcome the moment it arrives. Statuses are counted apart (``off_course`` is not
+``fell``; ``episode.counted_status``). The episode function is a parameter (tests inject faults
 through it); it must be importable by name in a fresh process (spawn workers and Ray pickle it by
 reference).
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import json
+import sqlite3
 import subprocess
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,9 +26,23 @@ from typing import Any
 from tqdm import tqdm
 
 from autoski.batch.backends import Backend
-from autoski.batch.episode import EpisodeFn, EpisodeOutcome, EpisodeTask, plain, run_autonomy_episode
+from autoski.batch.episode import (
+    STATUSES,
+    EpisodeFn,
+    EpisodeOutcome,
+    EpisodeTask,
+    counted_status,
+    plain,
+    run_autonomy_episode,
+)
+from autoski.batch.files import write_output_text
+from autoski.batch.lock import batch_lock
 from autoski.batch.plan import BatchPlan
 from autoski.batch.store import ResultStore
+
+# the progress line's label of each status
+_SHORT = {"finished": "fin", "fell": "fell", "off_course": "off", "timeout": "timeout", "interrupted": "int",
+          "error": "err"}
 
 
 def code_version() -> str:
@@ -73,7 +92,7 @@ class _Tally:
         self.rates: list[float] = []
 
     def add(self, status: str, failure: str, metrics: dict[str, Any]) -> None:
-        self.counts[status] += 1
+        self.counts[counted_status(status, metrics)] += 1
         if failure:
             self.failures[failure] += 1
         rate = metrics.get("gate_pass_rate")
@@ -86,8 +105,10 @@ class _Tally:
 
     def postfix(self) -> str:
         rate = "-" if self.rate is None else f"{100.0 * self.rate:.1f}%"
-        c = self.counts
-        return f"pass {rate} fin {c['finished']} fell {c['fell']} timeout {c['timeout']} err {c['error']}"
+        shown = [k for k in STATUSES if k != "interrupted" or self.counts[k]]  # interrupted: once there is one
+        counts = " ".join(f"{_SHORT[k]} {self.counts[k]}" for k in shown)
+        others = "".join(f" {k} {v}" for k, v in sorted(self.counts.items()) if k not in STATUSES)
+        return f"pass {rate} {counts}{others}"
 
 
 def _write_failed_run_dir(task: EpisodeTask, outcome: EpisodeOutcome) -> str | None:
@@ -102,9 +123,9 @@ def _write_failed_run_dir(task: EpisodeTask, outcome: EpisodeOutcome) -> str | N
         out.mkdir(parents=True, exist_ok=True)
         write_yaml(out / "config.yaml", task.config)
         write_yaml(out / "course.yaml", task.course)
-        (out / "metrics.json").write_text(json.dumps(plain(outcome.metrics), indent=2) + "\n", encoding="utf-8")
-        (out / "error.txt").write_text(outcome.error + "\n", encoding="utf-8")
-    except OSError:
+        write_output_text(out / "metrics.json", json.dumps(plain(outcome.metrics), indent=2) + "\n")
+        write_output_text(out / "error.txt", outcome.error + "\n")
+    except OSError:  # the episode's row still goes to the store; only its run directory is incomplete
         return None
     return str(out)
 
@@ -113,9 +134,33 @@ def _retryable(status: str, failure: str) -> bool:
     return status == "error" or bool(failure)
 
 
+def _rerun(stored: tuple[str, str], retry_errors: bool) -> bool:
+    """Whether a stored episode runs again: an interrupted one always (it is no result), errors on request."""
+    return stored[0] == "interrupted" or (retry_errors and _retryable(*stored))
+
+
 def run_batch(plan: BatchPlan, store: ResultStore, backend: Backend, *, episode_fn: EpisodeFn = run_autonomy_episode,
-              version: str | None = None, retry_errors: bool = False, progress: bool = True) -> BatchSummary:
-    """Run the plan's episodes that are not stored yet; each one committed when it ends."""
+              version: str | None = None, retry_errors: bool = False, progress: bool = True,
+              lock: bool = True) -> BatchSummary:
+    """Run the plan's episodes that are not stored yet; each one committed when it ends.
+
+    ``lock``: hold the batch's lock (``lock.batch_lock``) while it runs; a batch of the same name already
+    running on the store is a ``ConfigError``. False: the caller holds it.
+    """
+    with batch_lock(store.path, plan.name) if lock else contextlib.nullcontext(store.path):
+        return _run_batch(plan, store, backend, episode_fn=episode_fn, version=version, retry_errors=retry_errors,
+                          progress=progress)
+
+
+@contextlib.contextmanager
+def _best_effort() -> Iterator[None]:
+    """Bookkeeping while a batch already fails (a full disk, Ctrl-C): its own error must not hide the first."""
+    with contextlib.suppress(sqlite3.Error, OSError):
+        yield
+
+
+def _run_batch(plan: BatchPlan, store: ResultStore, backend: Backend, *, episode_fn: EpisodeFn, version: str | None,
+               retry_errors: bool, progress: bool) -> BatchSummary:
     t0 = time.perf_counter()
     version = version or code_version()
     configs: dict[str, Any] = {}
@@ -126,7 +171,7 @@ def run_batch(plan: BatchPlan, store: ResultStore, backend: Backend, *, episode_
     batch = store.begin_batch(plan.name, plan.spec, plan.spec_hash, len(plan.tasks), version, backend.name,
                               configs, courses)
     stored = store.completed(batch.id)
-    todo = [t for t in plan.tasks if t.key not in stored or (retry_errors and _retryable(*stored[t.key]))]
+    todo = [t for t in plan.tasks if t.key not in stored or _rerun(stored[t.key], retry_errors)]
     tally = _Tally()
     todo_keys = {t.key for t in todo}
     for ep in store.episodes(plan.name):
@@ -151,11 +196,13 @@ def run_batch(plan: BatchPlan, store: ResultStore, backend: Backend, *, episode_
         backend.run(todo, episode_fn, on_result)
     except BaseException as exc:
         summary.interrupted = isinstance(exc, KeyboardInterrupt)
-        store.set_batch_status(batch.id, "interrupted" if summary.interrupted else "failed")
+        with _best_effort():
+            store.set_batch_status(batch.id, "interrupted" if summary.interrupted else "failed")
         raise
     finally:
         bar.close()
-        summary.stored = store.count(plan.name)
+        with _best_effort():
+            summary.stored = store.count(plan.name)
         summary.counts = tally.counts
         summary.failures = tally.failures
         summary.gate_pass_rate = tally.rate

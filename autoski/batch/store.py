@@ -3,7 +3,8 @@
 Tables (``PRAGMA user_version`` = ``SCHEMA_VERSION``):
 
 - ``batches``: one row per batch name: its plan (``spec_json``, ``spec_hash``), the code version and
-  backend of its last run, its status (``running`` | ``complete`` | ``interrupted``), episodes planned.
+  backend of its last run, its status (``running`` | ``complete`` | ``incomplete`` | ``interrupted`` |
+  ``failed``), episodes planned.
 - ``episodes``: one row per (batch, course hash, variant name), the unique key a rerun resumes on:
   course key/name/hash/seed, variant name and JSON, config hash, episode seed, code version, backend,
   worker, status, failure kind (``exception`` | ``worker_died`` | ``wall_timeout`` or NULL), error text,
@@ -13,7 +14,9 @@ Tables (``PRAGMA user_version`` = ``SCHEMA_VERSION``):
 - ``configs`` and ``courses``: the variant configs and the courses by hash, so that any episode can be
   reproduced (its config with ``run.seed`` = the episode seed, its course).
 
-Only the batch's parent process writes. ``synchronous=FULL``: a batch killed with SIGINT or SIGKILL (or
+Only the batch's parent process writes, one process per batch name at a time (``lock.batch_lock``); an
+I/O failure (``sqlite3.OperationalError``: disk full, unable to open the file) rolls back the transaction
+it hit and is raised as it was, never as bad input. ``synchronous=FULL``: a batch killed with SIGINT or SIGKILL (or
 the machine losing power) loses no committed episode.
 """
 
@@ -24,7 +27,7 @@ import json
 import re
 import sqlite3
 from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -223,8 +226,16 @@ class ResultStore:
         try:
             self._conn = sqlite3.connect(str(path), timeout=30.0, isolation_level=None)
             self._conn.row_factory = sqlite3.Row
-            version = int(self._conn.execute("PRAGMA user_version").fetchone()[0])
-            tables = {r[0] for r in self._conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            self._conn.execute("BEGIN")  # one snapshot: a batch creating the store meanwhile is seen whole or not
+            try:
+                version = int(self._conn.execute("PRAGMA user_version").fetchone()[0])
+                tables = {r[0] for r in self._conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            finally:
+                if self._conn.in_transaction:
+                    with suppress(sqlite3.Error):
+                        self._conn.execute("COMMIT")
+        except sqlite3.OperationalError:
+            raise  # unable to open the file, disk I/O error: an I/O failure, not bad input
         except sqlite3.DatabaseError as exc:
             raise ConfigError(str(path), "--db", f"not an SQLite results store ({exc})") from None
         if version not in (0, SCHEMA_VERSION) or (version == 0 and tables) or (
@@ -246,13 +257,17 @@ class ResultStore:
 
     @contextmanager
     def _tx(self) -> Iterator[None]:
+        """One write transaction; on any error (a full disk at COMMIT too) it is rolled back and the error
+        raised as it was: what was committed before stays."""
         self._conn.execute("BEGIN IMMEDIATE")
         try:
             yield
+            self._conn.execute("COMMIT")
         except BaseException:
-            self._conn.execute("ROLLBACK")
+            if self._conn.in_transaction:
+                with suppress(sqlite3.Error):
+                    self._conn.execute("ROLLBACK")
             raise
-        self._conn.execute("COMMIT")
 
     def _episode_columns(self) -> set[str]:
         return {str(r[1]) for r in self._conn.execute("PRAGMA table_info(episodes)")}
@@ -394,6 +409,11 @@ class ResultStore:
         batch = self.require_batch(name)
         rows = self._conn.execute("SELECT * FROM episodes WHERE batch_id = ? ORDER BY id", (batch.id,))
         return [{"batch": name, **dict(zip(r.keys(), tuple(r)))} for r in rows]
+
+    def episode_column_types(self) -> dict[str, str]:
+        """Every column of ``episodes`` in table order with its declared SQL type (``INTEGER``, ``REAL``,
+        ``TEXT``): the fixed schema of ``_SCHEMA`` first, then the metric columns added since."""
+        return {str(r[1]): str(r[2]).upper() for r in self._conn.execute("PRAGMA table_info(episodes)")}
 
     def count(self, name: str) -> int:
         batch = self.require_batch(name)

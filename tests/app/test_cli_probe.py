@@ -248,7 +248,7 @@ def test_course_without_gates_is_refused_by_a_closed_loop_run(tmp_path: Path) ->
             del data["gates"]
             course.write_text(yaml.safe_dump(data))
         one_line(autoski("run", "--course", str(course), "--perception", "oracle", "--out", str(tmp_path / "o"),
-                         cwd=tmp_path), str(course), "gates", "--open-loop")
+                         cwd=tmp_path), str(course), "gates", "at least one gate")
         assert not (tmp_path / "o").exists()
     # an open-loop run on an empty slope stays valid
     proc = autoski("run", "--open-loop", "--course", str(course), "--out", str(tmp_path / "open"), cwd=tmp_path)

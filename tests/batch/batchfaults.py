@@ -2,17 +2,20 @@
 
 ``fake_episode`` returns metrics derived from the task's seed in a few milliseconds; ``faulty_episode``
 behaves by the generator seed of the task's course: 1 raises, 2 hangs, 3 kills its worker with
-``os._exit``, any other seed is a ``fake_episode``.
+``os._exit``, any other seed is a ``fake_episode``; ``gated_episode`` waits for the file named by the
+environment variable ``GATE_ENV`` (inherited by spawned workers) to exist, then is a ``fake_episode``.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 from autoski.batch.episode import EpisodeOutcome, EpisodeTask
 
 RAISES, HANGS, EXITS = 1, 2, 3
+GATE_ENV = "AUTOSKI_TEST_EPISODE_GATE"
 
 
 def fake_episode(task: EpisodeTask) -> EpisodeOutcome:
@@ -37,4 +40,12 @@ def faulty_episode(task: EpisodeTask) -> EpisodeOutcome:
         time.sleep(3600.0)
     if task.course_seed == EXITS:
         os._exit(3)
+    return fake_episode(task)
+
+
+def gated_episode(task: EpisodeTask) -> EpisodeOutcome:
+    gate = Path(os.environ[GATE_ENV])
+    deadline = time.monotonic() + 120.0
+    while not gate.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
     return fake_episode(task)

@@ -1,5 +1,5 @@
-"""Helpers of the batch tests: small plans (short generated courses, oracle perception), the CLI in a
-subprocess, and the one-line error check."""
+"""Helpers of the batch tests: small plans (short generated courses, oracle perception), synthetic episodes
+in a store, the CLI in a subprocess, and the one-line error checks."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from autoski.batch.episode import EpisodeOutcome
 from autoski.batch.matrix import build_matrix
 from autoski.batch.plan import BatchPlan, build_plan, generated_courses
+from autoski.batch.store import ResultStore
 from sim.course import GeneratorSpec
 
 HERE = Path(__file__).resolve().parent
@@ -42,3 +44,35 @@ def assert_one_line_error(code: int, stderr: str, *needles: str) -> None:
     assert "Traceback" not in stderr
     for n in needles:
         assert n in lines[0], (n, lines[0])
+
+
+def assert_one_line_io_error(code: int, stderr: str, *needles: str) -> None:
+    """Exit 74 (EX_IOERR), one line on stderr, no traceback, every needle in the line."""
+    assert code == 74, stderr
+    lines = error_line(stderr)
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+
+
+def synthetic_outcome(status: str, *, failure: str = "", end_reason: str | None = None, rate: float = 1.0,
+                      finish_time_s: float | None = 20.0) -> EpisodeOutcome:
+    """An episode's outcome without running it: ``status`` with plausible metrics."""
+    finished = status == "finished"
+    metrics: dict[str, Any] = {"status": status, "gates_total": GATES, "gates_passed": round(rate * GATES),
+                               "gate_pass_rate": rate, "gates_missed": [], "obstacle_collisions": 0,
+                               "fell": status == "fell", "end_reason": end_reason,
+                               "finish_time_s": finish_time_s if finished else None, "min_stability_index": 0.6,
+                               "real_time_factor": 100.0, "perception": {"mode": "oracle", "updates": 10}}
+    return EpisodeOutcome(status=status, metrics=metrics, error="injected" if failure else "", failure=failure,
+                          wall_time_s=0.1, worker="test:0")
+
+
+def store_synthetic(store: ResultStore, plan: BatchPlan, outcomes: list[EpisodeOutcome]) -> None:
+    """Batch ``plan.name`` in ``store`` with ``outcomes[i]`` recorded for the plan's i-th episode."""
+    assert len(outcomes) <= len(plan.tasks)
+    batch = store.begin_batch(plan.name, plan.spec, plan.spec_hash, len(plan.tasks), "test", "local", plan.configs,
+                              {t.course_hash: t.course for t in plan.tasks})
+    for task, outcome in zip(plan.tasks, outcomes):
+        store.record(batch.id, task, outcome, "test", "local")

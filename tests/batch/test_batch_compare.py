@@ -118,7 +118,7 @@ def test_parquet_export(batches: Batches, run_cli: Any, tmp_path: Path) -> None:
     target = tmp_path / "episodes.parquet"
     code, _out, err = run_cli("report", "base", "--db", str(batches.db), "--parquet", str(target))
     if missing_parquet_packages():
-        assert_one_line_error(code, err, "--parquet", "pip install pandas pyarrow")
+        assert_one_line_error(code, err, "--parquet", "pip install -e '.[parquet]'")
         assert not target.exists()
     else:
         assert code == 0, err

@@ -1,6 +1,7 @@
 """A batch killed mid-way (SIGKILL of the batch and its workers, or Ctrl-C) loses no committed episode;
 rerunning the same command resumes it: every episode exactly once, metrics equal to an uninterrupted
-batch (the deterministic ones). Real closed-loop episodes: short generated courses, oracle perception."""
+batch (the deterministic ones). Ctrl-C stops the workers without leaking their semaphores. Real closed-loop
+episodes: short generated courses, oracle perception."""
 
 from __future__ import annotations
 
@@ -96,6 +97,7 @@ def test_sigint_stops_cleanly_then_resume(tmp_path: Path) -> None:
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "resume" in err and "Traceback" not in err
+    assert "leaked semaphore" not in err and "resource_tracker" not in err  # the workers were shut down properly
     n = stored(db, "ctrl-c")
     assert 1 <= n < EPISODES
     with ResultStore(db, create=False) as store:

@@ -13,6 +13,14 @@ Workers ignore SIGINT (Ctrl-C reaches the parent, which stops them) and exit whe
 their pipe closes, so a parent killed with SIGKILL leaves no worker behind for long (a running episode
 finishes first). Their stdout goes to /dev/null, pybullet is imported with stderr muted (it prints its
 build time); stderr is kept otherwise (a crash's message).
+
+Stopping (the batch ends, Ctrl-C, an error in the parent): an idle worker is told to exit; a busy one gets
+SIGTERM, on which it exits through ``SystemExit`` so that multiprocessing's exit handlers run and release
+what the worker registered with the resource tracker (a SIGKILLed worker leaves its named semaphores
+behind: "resource_tracker: There appear to be N leaked semaphore objects" at the parent's exit). Only a
+worker still alive after ``STOP_GRACE_S`` is killed. A worker's progress bars use a thread lock, not
+tqdm's default multiprocessing lock (a named semaphore in a spawned process), so that even a worker
+killed on a timeout leaves no semaphore behind.
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import importlib.util
 import multiprocessing
 import os
 import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -42,6 +51,7 @@ from autoski.batch.episode import (
 )
 
 MAX_START_FAILURES = 3
+STOP_GRACE_S = 5.0  # a busy worker sent SIGTERM has this long to exit before it is killed
 THREAD_LIMITS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 _POLL_S = 0.5
 
@@ -76,15 +86,33 @@ def _quiet_preimport(module: str) -> None:
         os.close(devnull)
 
 
+def _exit_on_sigterm(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)  # unwinds the episode; multiprocessing's exit handlers then run
+
+
+def _thread_lock_for_tqdm() -> None:
+    """tqdm's default write lock holds a multiprocessing RLock: in a spawned process a named semaphore that
+    only the process's exit handlers release. A worker's bars are disabled or go to its own stderr: a thread
+    lock does."""
+    if importlib.util.find_spec("tqdm") is None:
+        return
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
+
+
 def _worker_main(conn: Connection, fn: EpisodeFn) -> None:
-    """A worker: ready, then episodes until the parent sends None or goes away."""
+    """A worker: ready, then episodes until the parent sends None or goes away (or SIGTERM)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     with contextlib.suppress(OSError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
         os.close(devnull)
     with contextlib.suppress(Exception):
         _quiet_preimport("pybullet")
+    with contextlib.suppress(Exception):
+        _thread_lock_for_tqdm()
     try:
         conn.send(("ready", os.getpid()))
         while True:
@@ -142,15 +170,28 @@ class LocalBackend:
         return _Slot(proc=proc, conn=parent, spawned_s=time.monotonic())
 
     @staticmethod
-    def _stop(slot: _Slot, *, now: bool) -> None:
-        if slot.proc.is_alive() and not now and slot.index is None:
+    def _stop_all(slots: Sequence[_Slot]) -> None:
+        """Stop every worker: idle ones are told to exit, busy ones (an episode running, or still starting) get
+        SIGTERM; whoever is still alive after ``STOP_GRACE_S`` is killed. All of them at once, then joined."""
+        for slot in slots:
+            if not slot.proc.is_alive():
+                continue
+            if slot.ready and slot.index is None:
+                try:
+                    slot.conn.send(None)
+                    continue
+                except OSError:
+                    pass
             with contextlib.suppress(OSError):
-                slot.conn.send(None)
-            slot.proc.join(2.0)
-        if slot.proc.is_alive():
-            slot.proc.kill()
-        slot.proc.join(5.0)
-        slot.conn.close()
+                slot.proc.terminate()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for slot in slots:
+            slot.proc.join(max(0.0, deadline - time.monotonic()))
+        for slot in slots:
+            if slot.proc.is_alive():
+                slot.proc.kill()
+                slot.proc.join(5.0)
+            slot.conn.close()
 
     def run(self, tasks: Sequence[EpisodeTask], fn: EpisodeFn, on_result: ResultCallback) -> None:
         if not tasks:
@@ -246,5 +287,4 @@ class LocalBackend:
                     if len(slots) < min(self.jobs, busy + len(pending)):
                         slots.append(self._spawn(fn))
         finally:
-            for slot in slots:
-                self._stop(slot, now=remaining > 0)
+            self._stop_all(slots)
