@@ -285,8 +285,8 @@ def atomic_output(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
-        if isinstance(exc, OSError) and exc.errno is not None:  # name the file the user knows, not the temporary
-            raise OSError(exc.errno, exc.strerror, str(path)) from exc
+        if isinstance(exc, OSError) and exc.filename != str(path):  # name the file the user knows, not the temporary
+            raise OSError(exc.errno, exc.strerror or str(exc) or type(exc).__name__, str(path)) from exc
         raise
 
 

@@ -19,8 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from autoski.batch.files import io_failure
-from autoski.config import EXIT_IO_ERROR, SEED_MAX, ConfigError
+from autoski.config import EXIT_IO_ERROR, SEED_MAX, ConfigError, io_error_line, write_text_atomic
 
 EXIT_REGRESSION = 1
 EXIT_INTERRUPTED = 130
@@ -51,6 +50,14 @@ def _int_range(value: int, flag: str, lo: int, hi: int) -> int:
     if not lo <= value <= hi:
         raise ConfigError(flag, flag, f"{value} is outside the allowed range [{lo}, {hi}]")
     return value
+
+
+def io_failure(exc: OSError | sqlite3.OperationalError, db: Path | str | None) -> str:
+    """``FILE: REASON`` (one line) for an I/O failure; an SQLite error names the results store ``db``."""
+    if isinstance(exc, sqlite3.OperationalError):
+        reason = " ".join((str(exc) or type(exc).__name__).split())
+        return f"{db}: {reason}" if db is not None else reason
+    return " ".join(io_error_line(exc).split())
 
 
 def _io_guarded(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
@@ -132,7 +139,6 @@ def cmd_batch(args: argparse.Namespace) -> int:
 @_io_guarded
 def cmd_compare(args: argparse.Namespace) -> int:
     from autoski.batch.compare import compare_batches, comparison_json, format_comparison, load_tolerances
-    from autoski.batch.files import write_output_text
     from autoski.batch.store import ResultStore
 
     tolerances = load_tolerances(Path(args.tolerances) if args.tolerances else None)
@@ -149,7 +155,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(format_comparison(comparison, top=args.top, all_pairs=args.all))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
-        write_output_text(out, json.dumps(comparison_json(comparison), indent=2) + "\n")
+        write_text_atomic(out, json.dumps(comparison_json(comparison), indent=2) + "\n")
     return EXIT_REGRESSION if comparison.regressed else 0
 
 

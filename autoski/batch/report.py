@@ -5,7 +5,7 @@ Plots: mean gate pass rate by variant (with bootstrap 95 % intervals), the distr
 stability index by variant, the finish times by variant. Failures (not finished, a gate missed, an
 obstacle hit) link to their run directories when the batch was run with ``--runs-dir``. Statuses are
 counted apart (``off_course`` is not ``fell``; ``episode.counted_status``). Every file is written through
-``files.output_file`` (never half-written under its final name).
+``autoski.config.atomic_output`` (never half-written under its final name).
 
 The Parquet export has a fixed schema: each column's Arrow type follows from its declared SQL type in the
 store (``INTEGER`` int64, ``REAL`` float64, ``TEXT`` string; the column ``batch`` first), never from the
@@ -33,9 +33,9 @@ import numpy as np
 
 from autoski.batch.compare import bootstrap_intervals
 from autoski.batch.episode import STATUSES, counted_status, is_failure
-from autoski.batch.files import output_file, write_output_text
 from autoski.batch.store import BatchRecord, EpisodeRecord, ResultStore
-from autoski.config import ConfigError
+from autoski.config import ConfigError, atomic_output, write_text_atomic
+from autoski.plots import save_figure
 
 PLOTS = ("pass_rate_by_variant.png", "stability.png", "finish_times.png")
 PARQUET_PACKAGES = ("pyarrow",)
@@ -59,14 +59,6 @@ def _by_variant(episodes: Sequence[EpisodeRecord]) -> dict[str, list[EpisodeReco
 
 def _labels(names: Sequence[str]) -> list[str]:
     return [n if len(n) <= 60 else n[:57] + "..." for n in names]
-
-
-def _save(fig: Any, out: Path) -> None:
-    try:
-        with output_file(out, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=110)
-    finally:
-        plt.close(fig)
 
 
 def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> None:
@@ -97,7 +89,7 @@ def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> Non
     ax.set_xlabel("mean gate pass rate (95% bootstrap interval)")
     ax.set_title("gate pass rate by variant")
     fig.tight_layout()
-    _save(fig, out)
+    save_figure(fig, out)
 
 
 def _distribution_plot(groups: Mapping[str, list[EpisodeRecord]], key: str, xlabel: str, title: str,
@@ -127,7 +119,7 @@ def _distribution_plot(groups: Mapping[str, list[EpisodeRecord]], key: str, xlab
     ax.set_xlabel(xlabel)
     ax.set_title(title)
     fig.tight_layout()
-    _save(fig, out)
+    save_figure(fig, out)
 
 
 def _cell(value: Any) -> str:
@@ -241,7 +233,7 @@ img {{ max-width: 100%; display: block; margin: 1em 0; }}
 </body></html>
 """
     index = out / "index.html"
-    write_output_text(index, page)
+    write_text_atomic(index, page)
     return index
 
 
@@ -301,6 +293,6 @@ def export_parquet(store: ResultStore, name: str, path: Path) -> int:
                for n, kind in export_columns(column_types)]
     table = pa.Table.from_arrays(columns, schema=schema)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with output_file(path, "wb") as fh:
+    with atomic_output(path, "wb") as fh:
         pq.write_table(table, fh)
     return len(rows)

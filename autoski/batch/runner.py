@@ -35,10 +35,10 @@ from autoski.batch.episode import (
     plain,
     run_autonomy_episode,
 )
-from autoski.batch.files import write_output_text
 from autoski.batch.lock import batch_lock
 from autoski.batch.plan import BatchPlan
 from autoski.batch.store import ResultStore
+from autoski.config import write_text_atomic
 
 # the progress line's label of each status
 _SHORT = {"finished": "fin", "fell": "fell", "off_course": "off", "timeout": "timeout", "interrupted": "int",
@@ -123,8 +123,8 @@ def _write_failed_run_dir(task: EpisodeTask, outcome: EpisodeOutcome) -> str | N
         out.mkdir(parents=True, exist_ok=True)
         write_yaml(out / "config.yaml", task.config)
         write_yaml(out / "course.yaml", task.course)
-        write_output_text(out / "metrics.json", json.dumps(plain(outcome.metrics), indent=2) + "\n")
-        write_output_text(out / "error.txt", outcome.error + "\n")
+        write_text_atomic(out / "metrics.json", json.dumps(plain(outcome.metrics), indent=2) + "\n")
+        write_text_atomic(out / "error.txt", outcome.error + "\n")
     except OSError:  # the episode's row still goes to the store; only its run directory is incomplete
         return None
     return str(out)

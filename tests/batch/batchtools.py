@@ -34,11 +34,12 @@ def autoski_cli(*args: str, cwd: Path, timeout: float = 300.0) -> subprocess.Com
 
 
 def error_line(stderr: str) -> list[str]:
-    return [ln for ln in stderr.splitlines() if ln.strip() and "pybullet build time" not in ln]
+    return [ln for ln in stderr.splitlines() if ln.strip()]
 
 
-def assert_one_line_error(code: int, stderr: str, *needles: str) -> None:
-    assert code == 2, stderr
+def assert_one_line_error(code: int, stderr: str, *needles: str, expected: int = 2) -> None:
+    """Exit ``expected`` (2: bad input), one line on stderr, no traceback, every needle in the line."""
+    assert code == expected, stderr
     lines = error_line(stderr)
     assert len(lines) == 1, stderr
     assert "Traceback" not in stderr
@@ -48,12 +49,7 @@ def assert_one_line_error(code: int, stderr: str, *needles: str) -> None:
 
 def assert_one_line_io_error(code: int, stderr: str, *needles: str) -> None:
     """Exit 74 (EX_IOERR), one line on stderr, no traceback, every needle in the line."""
-    assert code == 74, stderr
-    lines = error_line(stderr)
-    assert len(lines) == 1, stderr
-    assert "Traceback" not in stderr
-    for n in needles:
-        assert n in lines[0], (n, lines[0])
+    assert_one_line_error(code, stderr, *needles, expected=74)
 
 
 def synthetic_outcome(status: str, *, failure: str = "", end_reason: str | None = None, rate: float = 1.0,
