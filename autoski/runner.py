@@ -3,13 +3,16 @@
 ``run_episode`` resets the simulator on a course, then each control tick hands the step result
 (observation and truth) to a ``Driver`` (the open-loop drivers of ``autoski.openloop`` or the
 autonomy stack), applies the joint command it returns, and records a ``TraceRow``. It ends when
-the simulator says finished, fell or timeout; an exception inside the loop or a numerical blow-up
-ends it with status ``error`` and the trace so far kept. Metrics follow from the trace and the
+the simulator says finished, fell, off_course or timeout; an exception inside the loop or a numerical
+blow-up ends it with status ``error`` and the trace so far kept. Ctrl-C ends it at the next tick with status
+``interrupted`` (``EpisodeInterrupted`` carries the episode so far). Metrics follow from the trace and the
 last truth (``autoski.metrics``).
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -62,6 +65,31 @@ FrameHook = Callable[[StepResult, DriverInfo], None]
 EndHook = Callable[[StepResult], None]
 
 
+class _InterruptAtTick:
+    """Ctrl-C deferred to the next control tick while an episode runs (in the main thread, where Python's own
+    SIGINT handler is in force): the tick in progress completes, so the trace, the hooks (video, telemetry
+    counters) and the metrics stay consistent. A second Ctrl-C interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _InterruptAtTick:
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 class EpisodeInterrupted(KeyboardInterrupt):
     """Ctrl-C during ``run_episode``: still a KeyboardInterrupt for callers that only stop, but it carries the
     episode so far (status ``interrupted``, the trace up to the last tick, its metrics) for callers that keep it."""
@@ -105,43 +133,48 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
     last: StepResult | None = None
     bar = tqdm(total=round(course.finish_x_m - course.start.x_m), unit="m", disable=not progress,
                desc=course.name, leave=False)
-    try:
-        result = sim.reset(course, config, seed, render=render)
-        last = result
-        if on_reset is not None:
-            on_reset(sim)
-        driver.reset(course, config, seed, result)
-        status = result.status
-        done_m = 0
-        while result.status is EpisodeStatus.RUNNING:
-            cmd, info = driver.act(result)
-            rows.append(_row(result, cmd, info))
-            if on_tick is not None:
-                on_tick(result, info)
-            result = sim.step(cmd)
-            last = result
-            status = result.status
-            ahead = int(result.truth.x_m - course.start.x_m)
-            if ahead > done_m:
-                bar.update(ahead - done_m)
-                done_m = ahead
-        if last is not None:
-            rows.append(_row(last, sim.dynamics.targets, DriverInfo()))
-        if status is EpisodeStatus.ERROR:
-            error = last.truth.end_reason if last is not None else "error"
-    except KeyboardInterrupt:
-        status = EpisodeStatus.INTERRUPTED
-        interrupted = True
-    except Exception as exc:  # an episode's failure is its result, never the caller's crash
-        status = EpisodeStatus.ERROR
-        error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
-    finally:
-        bar.close()
+    with _InterruptAtTick() as stop:
         try:
-            if on_end is not None and last is not None:
-                on_end(last)
+            result = sim.reset(course, config, seed, render=render)
+            last = result
+            if on_reset is not None:
+                on_reset(sim)
+            driver.reset(course, config, seed, result)
+            status = result.status
+            done_m = 0
+            while result.status is EpisodeStatus.RUNNING:
+                if stop.requested:
+                    break
+                cmd, info = driver.act(result)
+                rows.append(_row(result, cmd, info))
+                if on_tick is not None:
+                    on_tick(result, info)
+                result = sim.step(cmd)
+                last = result
+                status = result.status
+                ahead = int(result.truth.x_m - course.start.x_m)
+                if ahead > done_m:
+                    bar.update(ahead - done_m)
+                    done_m = ahead
+            if last is not None:
+                rows.append(_row(last, sim.dynamics.targets, DriverInfo()))
+            if status is EpisodeStatus.RUNNING:  # the loop stopped on Ctrl-C
+                status, interrupted = EpisodeStatus.INTERRUPTED, True
+            if status is EpisodeStatus.ERROR:
+                error = last.truth.end_reason if last is not None else "error"
+        except KeyboardInterrupt:
+            status = EpisodeStatus.INTERRUPTED
+            interrupted = True
+        except Exception as exc:  # an episode's failure is its result, never the caller's crash
+            status = EpisodeStatus.ERROR
+            error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
         finally:
-            sim.close()
+            bar.close()
+            try:
+                if on_end is not None and last is not None:
+                    on_end(last)
+            finally:
+                sim.close()
     wall = time.perf_counter() - wall0
     metrics = episode_metrics(course, config, status, rows, last.truth if last else None, wall,
                               driver.summary())
