@@ -323,12 +323,30 @@ def cmd_course_show(args: argparse.Namespace) -> int:
     return 0
 
 
+CONFIG_PAGE_INTRO = """# Config
+
+Nested sections `sim`, `robot`, `ski`, `snow`, `air`, `camera`, `perception`, `planner`,
+`controller`, `run`; a config file (`config.yaml`) gives only the keys it changes, the rest take
+their defaults. An unknown key, a key given twice or a value out of range is an error naming the
+file and the key (exit 2). Derived values (the sidecut radius, the camera intrinsics, ...) are
+computed from these keys, never stored. `autoski config show` prints the resolved config of a file.
+
+This page is generated from the schema itself: `autoski config show --reference > docs/config.md`
+(a test keeps it so).
+"""
+
+
 def reference_table() -> str:
-    """The config reference as a Markdown table (the README's "Config" section is this text)."""
+    """The config reference as a Markdown table: one row per key of the schema."""
     lines = ["| key | default | unit | allowed | meaning |", "| --- | --- | --- | --- | --- |"]
     for key, default, unit, rng, doc in config_reference():
         lines.append(f"| `{key}` | {default} | {unit} | {rng} | {doc} |".replace("|  |", "| |"))
     return "\n".join(lines)
+
+
+def config_page() -> str:
+    """``docs/config.md``: the introduction and the reference table."""
+    return f"{CONFIG_PAGE_INTRO}\n{reference_table()}\n"
 
 
 def cmd_config_show(args: argparse.Namespace) -> int:
@@ -336,7 +354,7 @@ def cmd_config_show(args: argparse.Namespace) -> int:
 
     config = load_config(Path(args.config) if args.config else None)
     if args.reference:
-        print(reference_table())
+        sys.stdout.write(config_page())
         return 0
     sys.stdout.write(yaml.safe_dump(to_mapping(config), sort_keys=False, default_flow_style=None))
     return 0
@@ -418,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     cfgsub = cfg.add_subparsers(dest="config_command", required=True, parser_class=_Parser)
     cshow = cfgsub.add_parser("show", help="print the resolved config (defaults overlaid by --config)")
     cshow.add_argument("--config", metavar="FILE")
-    cshow.add_argument("--reference", action="store_true", help="print the key reference as a Markdown table")
+    cshow.add_argument("--reference", action="store_true", help="print the key reference (docs/config.md)")
     cshow.set_defaults(func=cmd_config_show)
     return p
 

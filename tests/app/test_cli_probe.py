@@ -293,7 +293,7 @@ def test_every_default_printed_by_the_reference_loads_back(tmp_path: Path) -> No
     assert proc.returncode == 0, proc.stderr
     defaults = to_mapping(Config())
     checked = 0
-    for line in proc.stdout.splitlines()[2:]:
+    for line in (ln for ln in proc.stdout.splitlines() if ln.startswith("| `")):
         key, default = (cell.strip().strip("`") for cell in line.split("|")[1:3])
         section, *rest = key.split(".")
         try:
