@@ -1,5 +1,5 @@
 """Drivers built on the stability controller: the bridge from the simulator's observation to the
-controller's input, a sinusoidal-curvature open loop (issue "Stability control", item 6), the full
+controller's input, a sinusoidal-curvature open loop (the controller alone, without perception or planner), the full
 autonomy stack (perception, planning, control) of the closed loop, and a track replay that skis a recorded
 run's line again (the paper's second run, "in both cases performed turns were the same").
 """

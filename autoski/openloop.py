@@ -1,4 +1,4 @@
-"""Open-loop drivers: look at the physics before the autonomy exists (issue "Simulation core").
+"""Open-loop drivers: look at the physics without the autonomy stack.
 
 ``ConstantEdging`` holds an edging angle by setting the leg lengths through the edging law of
 DESIGN.md section 4, theta = atan((l_right - l_left) / spacing) with l_left + l_right constant,

@@ -2,7 +2,7 @@
 
 ``augment(rgb, kinds, rng)`` applies, in this order, an exposure gain drawn in [1 - 0.3, 1 + 0.3], a
 3 px Gaussian blur and additive Gaussian noise of sigma 8/255 per channel, each only when named in
-``kinds``; the defaults are the degradations the detector must tolerate (issue "Gate perception").
+``kinds``; the defaults are the degradations the detector must tolerate.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue "Planning": oracle perception, the stability controller (torso controlled), 50 generated courses.
+"""Closed loop with oracle perception and the stability controller (torso controlled), 50 generated courses.
 
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``, seeds 0-49: at least 98 % of the gates
 passed, no obstacle collision, no fall. The failures are printed with their causes (run with ``-s``).

@@ -1,4 +1,4 @@
-"""Issue "Closed-loop autonomy": vision in the loop (camera, detector, tracker), 20 generated courses.
+"""Closed loop with vision in the loop (camera, detector, tracker), 20 generated courses.
 
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``, seeds 100-119: at least 95 % of the gates
 passed, no fall, no obstacle collision. The failures are printed with their causes (run with ``-s``). Two
@@ -11,9 +11,8 @@ import pytest
 from closed_loop_common import report, ski_courses
 
 SEEDS = list(range(100, 120))
-# Measured with the defaults: 156/160 = 0.975, no collision, no fall. Missed: seed 100 gate 5, 104 gate 5, 110
-# gate 4, 112 gate 6, each right after an obstacle passed on the side away from that gate (on 110 the tree
-# hid the gate until 14 m before it): the turn back comes too late at 6 m/s. The issue's target:
+# Measured with the defaults: 159-160/160, no collision, no fall (a miss, where there is one, is a turn back to a
+# gate right after an obstacle passed on the side away from it, carved too late at 6 m/s). The target:
 GATE_RATE_TARGET = 0.95
 
 

@@ -40,7 +40,6 @@ Tolerances file (YAML, safe-loaded)::
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,19 +47,11 @@ from typing import Any
 
 import numpy as np
 
-from autoski.batch.episode import counted_status
+from autoski.batch.episode import counted_status, metric_number
 from autoski.batch.store import EpisodeRecord, ResultStore
 from autoski.config import SEED_MAX, ConfigError, read_yaml
 
 TOLERANCES_VERSION = 1
-
-
-def _num(value: Any) -> float | None:
-    if isinstance(value, bool):
-        return float(value)
-    if isinstance(value, (int, float)) and math.isfinite(float(value)):
-        return float(value)
-    return None
 
 
 def _has_metrics(ep: EpisodeRecord) -> bool:
@@ -72,7 +63,7 @@ def _status(ep: EpisodeRecord) -> str:
 
 
 def _gate_pass_rate(ep: EpisodeRecord) -> float | None:
-    return _num(ep.metrics.get("gate_pass_rate")) if _has_metrics(ep) else None
+    return metric_number(ep.metrics.get("gate_pass_rate")) if _has_metrics(ep) else None
 
 
 def _finish_rate(ep: EpisodeRecord) -> float | None:
@@ -92,20 +83,22 @@ def _error_rate(ep: EpisodeRecord) -> float | None:
 
 
 def _min_stability(ep: EpisodeRecord) -> float | None:
-    return _num(ep.metrics.get("min_stability_index"))
+    return metric_number(ep.metrics.get("min_stability_index"))
 
 
 def _finish_time(ep: EpisodeRecord) -> float | None:
-    return _num(ep.metrics.get("finish_time_s")) if ep.status == "finished" else None
+    return metric_number(ep.metrics.get("finish_time_s")) if ep.status == "finished" else None
 
 
 def _perception_error(ep: EpisodeRecord) -> float | None:
     perception = ep.metrics.get("perception")
-    return _num(perception.get("track_position_error_median_m")) if isinstance(perception, Mapping) else None
+    if not isinstance(perception, Mapping):
+        return None
+    return metric_number(perception.get("track_position_error_median_m"))
 
 
 def _rtf(ep: EpisodeRecord) -> float | None:
-    return _num(ep.metrics.get("real_time_factor")) if _has_metrics(ep) else None
+    return metric_number(ep.metrics.get("real_time_factor")) if _has_metrics(ep) else None
 
 
 _EXTRACT: dict[str, Callable[[EpisodeRecord], float | None]] = {

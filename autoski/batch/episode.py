@@ -48,6 +48,14 @@ def counted_status(status: str, metrics: Mapping[str, Any]) -> str:
     return status
 
 
+def metric_number(value: Any) -> float | None:
+    """A stored metric as a float, None where it is no finite number (missing, null, NaN, a string or a boolean:
+    a flag such as ``fell`` is counted through the status, never averaged as 0/1)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return float(value) if math.isfinite(float(value)) else None
+
+
 def plain(obj: Any) -> Any:
     """JSON-ready copy: numpy scalars to Python, tuples to lists, non-finite floats to None."""
     if isinstance(obj, Mapping):

@@ -18,7 +18,6 @@ from __future__ import annotations
 import html
 import importlib
 import importlib.util
-import math
 import os
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
@@ -32,7 +31,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from autoski.batch.compare import bootstrap_intervals
-from autoski.batch.episode import STATUSES, counted_status, is_failure
+from autoski.batch.episode import STATUSES, counted_status, is_failure, metric_number
 from autoski.batch.store import BatchRecord, EpisodeRecord, ResultStore
 from autoski.config import ConfigError, atomic_output, write_text_atomic
 from autoski.plots import save_figure
@@ -42,12 +41,6 @@ PARQUET_PACKAGES = ("pyarrow",)
 PARQUET_INSTALL = "pip install -e '.[parquet]'"
 # the Arrow type of each declared SQL type of the store (``PRAGMA table_info``); anything else is text
 _ARROW_TYPES = {"INTEGER": "int64", "REAL": "float64", "TEXT": "string"}
-
-
-def _num(value: Any) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    return float(value) if math.isfinite(float(value)) else None
 
 
 def _by_variant(episodes: Sequence[EpisodeRecord]) -> dict[str, list[EpisodeRecord]]:
@@ -68,7 +61,8 @@ def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> Non
     hi: list[float] = []
     rng = np.random.default_rng(0)
     for name in names:
-        values = [v for v in (_num(ep.metrics.get("gate_pass_rate")) for ep in groups[name]) if v is not None]
+        rates = (metric_number(ep.metrics.get("gate_pass_rate")) for ep in groups[name])
+        values = [v for v in rates if v is not None]
         if not values:
             means.append(0.0)
             lo.append(0.0)
@@ -98,7 +92,7 @@ def _distribution_plot(groups: Mapping[str, list[EpisodeRecord]], key: str, xlab
     data: list[list[float]] = []
     for name in names:
         eps = [ep for ep in groups[name] if ep.status == "finished"] if finished_only else groups[name]
-        data.append([v for v in (_num(ep.metrics.get(key)) for ep in eps) if v is not None])
+        data.append([v for v in (metric_number(ep.metrics.get(key)) for ep in eps) if v is not None])
     fig, ax = plt.subplots(figsize=(9.0, 1.2 + 0.45 * len(names)))
     y = np.arange(len(names))
     filled = [(i, d) for i, d in enumerate(data) if d]
@@ -162,9 +156,9 @@ def _summary_rows(groups: Mapping[str, list[EpisodeRecord]]) -> list[list[str]]:
     finish time."""
     rows: list[list[str]] = []
     for name, eps in groups.items():
-        rates = [v for v in (_num(e.metrics.get("gate_pass_rate")) for e in eps) if v is not None]
-        stab = [v for v in (_num(e.metrics.get("min_stability_index")) for e in eps) if v is not None]
-        times = [v for v in (_num(e.metrics.get("finish_time_s")) for e in eps if e.status == "finished")
+        rates = [v for v in (metric_number(e.metrics.get("gate_pass_rate")) for e in eps) if v is not None]
+        stab = [v for v in (metric_number(e.metrics.get("min_stability_index")) for e in eps) if v is not None]
+        times = [v for v in (metric_number(e.metrics.get("finish_time_s")) for e in eps if e.status == "finished")
                  if v is not None]
         statuses = [_status(e) for e in eps]
         counts = [str(statuses.count(k)) for k in STATUSES]

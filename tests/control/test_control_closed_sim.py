@@ -1,4 +1,4 @@
-"""The stability controller in the real simulation (issue "Stability control", item 6).
+"""The stability controller in the real simulation.
 
 ``autoski run --open-loop --kappa-sine AMP:PERIOD --torso locked|controlled`` drives a sinusoidal curvature
 command through the full controller in pybullet. Here the same command, the same course and the same seed

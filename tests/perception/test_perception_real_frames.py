@@ -3,7 +3,7 @@
 A module fixture records a few short generated courses (5 gates, obstacles, skier-like distractors) skied by
 the closed loop with oracle perception, so that the camera sees the gates from the side of a slalom line;
 every camera frame (10 Hz) is saved with its label, and the observation's noisy, drifting odometry of each
-frame is kept for the tracker. The figures of issue "Gate perception": for gates fully in view within 20 m,
+frame is kept for the tracker. The figures asserted: for gates fully in view within 20 m,
 precision >= 0.97 and recall >= 0.95; median ground-position error <= 0.25 m within 15 m; noise
 (sigma 8/255), exposure +-30 % and a 3 px blur cost at most 0.05 of F1; along each run every gate is
 confirmed at least 8 m before the robot reaches it, with no id switch and no false confirmed track.

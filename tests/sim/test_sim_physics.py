@@ -1,4 +1,4 @@
-"""Physics of the simulator against independent computations (issue "Simulation core").
+"""Physics of the simulator against independent computations.
 
 - straight run on a constant slope: the speed trace against dv/dt = g sin a - mu g cos a - rho CdA v^2 / (2 m)
   integrated here with scipy;
