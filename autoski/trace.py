@@ -77,17 +77,3 @@ def write_trace(path: Path, rows: list[TraceRow]) -> None:
         for row in rows:
             writer.writerow([_fmt(getattr(row, c)) for c in COLUMNS])
 
-
-def read_trace(path: Path) -> dict[str, list[float]]:
-    """Numeric columns of a trace.csv (empty cells as NaN; text columns skipped)."""
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        cols: dict[str, list[float]] = {}
-        for rec in reader:
-            for k, v in rec.items():
-                try:
-                    val = float(v) if v != "" else math.nan
-                except ValueError:
-                    continue
-                cols.setdefault(k, []).append(val)
-    return cols

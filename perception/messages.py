@@ -143,10 +143,6 @@ class PixelBox:
     u1_px: float
     v1_px: float
 
-    @property
-    def center_px(self) -> Vec2:
-        return (0.5 * (self.u0_px + self.u1_px), 0.5 * (self.v0_px + self.v1_px))
-
 
 @dataclass(frozen=True)
 class PoleDetection:
@@ -212,14 +208,6 @@ class GateTrack:
     misses: int  # consecutive misses while the gate should have been seen
     first_seen_s: float
     last_seen_s: float
-
-    @property
-    def left_pole_w_m(self) -> Vec2:
-        return (self.center_w_m[0], self.center_w_m[1] + 0.5 * self.width_m)
-
-    @property
-    def right_pole_w_m(self) -> Vec2:
-        return (self.center_w_m[0], self.center_w_m[1] - 0.5 * self.width_m)
 
 
 @dataclass(frozen=True)

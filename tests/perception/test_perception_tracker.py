@@ -176,7 +176,6 @@ def test_m_of_n_confirmation_and_stable_ids() -> None:
     assert [t.color for t in tl.tracks] == [GateColor.RED, GateColor.BLUE]
     c = tl.tracks[0]
     assert math.dist(c.center_w_m, (10.0, 0.5)) < 1e-6 and abs(c.width_m - 4.0) < 1e-6
-    assert c.left_pole_w_m == (c.center_w_m[0], c.center_w_m[1] + c.width_m / 2)
 
 
 def test_tentative_track_that_misses_its_window_is_dropped() -> None:
