@@ -25,7 +25,7 @@ run: $(STAMP)
 	$(BIN)/autoski run --course courses/default.yaml --perception vision --video --out $(RUN_DIR) --force
 
 lint: $(STAMP)
-	$(BIN)/ruff check autoski sim perception planning control tests benchmarks
+	$(BIN)/ruff check autoski sim perception planning control tests benchmarks examples
 
 typecheck: $(STAMP)
 	$(BIN)/mypy

@@ -19,14 +19,28 @@ from autoski.runner import DriverInfo
 from autoski.trace import TraceRow
 from control.controller import StabilityController
 from control.messages import ControllerInput, ControllerOutput
-from perception.messages import PerceptionSource, Pose2D, TrackList
-from planning.messages import PlannerInput, PlannerOutput
+from perception.messages import PerceptionMode, Pose2D, TrackList
+from planning.messages import PlannerInput
 from planning.planner import Planner
 from sim.course import Course
 from sim.messages import JointCommand, Observation, StepResult
 
 MIN_SPEED_FOR_CURVATURE_MPS = 0.5
 FloatArray = NDArray[np.float64]
+
+
+def build_controller(config: Config) -> StabilityController:
+    """The stability controller of ``config``: its section, the robot, the ski and the snow, at the control rate."""
+    return StabilityController(controller=config.controller, robot=config.robot, ski=config.ski, snow=config.snow,
+                               dt_s=1.0 / config.sim.control_hz)
+
+
+def build_planner(config: Config, dt_s: float | None = None) -> Planner:
+    """The planner of ``config`` (the ski's bound at the controller's maximum edging); ``dt_s``: the control
+    period (default 1 / ``sim.control_hz``)."""
+    return Planner(planner=config.planner, robot=config.robot, ski=config.ski, snow=config.snow,
+                   max_edging_rad=math.radians(config.controller.max_edging_deg),
+                   dt_s=dt_s if dt_s is not None else 1.0 / config.sim.control_hz)
 
 
 def controller_input(obs: Observation, kappa_cmd_1pm: float) -> ControllerInput:
@@ -60,8 +74,11 @@ class SineCurvature:
         self.period_s = period_s
         self._controller: StabilityController | None = None
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
-        self._controller = StabilityController(config)
+    def needs_camera(self, config: Config) -> bool:
+        return False
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self._controller = build_controller(config)
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
         assert self._controller is not None
@@ -82,24 +99,23 @@ class Autonomy:
         self._planner: Planner | None = None
         self._controller: StabilityController | None = None
         self._perception: PerceptionPipeline | None = None
-        self.tracks = TrackList(t_s=0.0, source=PerceptionSource.ORACLE, tracks=())
-        self.last_plan: PlannerOutput | None = None
-        self.passage_points: dict[int, tuple[float, float]] = {}
+        self.tracks = TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=())
         self._frames_every = 10
         self._tick = 0
         self._confirmed = (self.tracks, 0)  # the last track list and its number of confirmed tracks
-        self._passages: object = None  # the last plan's passages, already in passage_points
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
-        self._planner = Planner(config)
-        self._controller = StabilityController(config)
+    def needs_camera(self, config: Config) -> bool:
+        """Vision reads the trunk camera; the oracle does not."""
+        return PerceptionMode(config.perception.mode) is PerceptionMode.VISION
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self._planner = build_planner(config)
+        self._controller = build_controller(config)
         self._perception = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
-        self.tracks = self._perception.empty()
-        self.passage_points = {}
+        self.tracks = self._perception.source.empty()
         self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
         self._tick = 0
         self._confirmed = (self.tracks, 0)
-        self._passages = None
 
     @property
     def perception(self) -> PerceptionPipeline:
@@ -110,23 +126,22 @@ class Autonomy:
         assert self._planner is not None and self._controller is not None and self._perception is not None
         obs = result.observation
         odo = Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
-        oracle_due = self._perception.mode == "oracle" and self._tick % self._frames_every == 0
+        oracle_due = self._perception.mode is PerceptionMode.ORACLE and self._tick % self._frames_every == 0
         self._tick += 1
+        detections = None
         if obs.frame is not None or oracle_due:
-            self.tracks = self._perception.update(result, odo)
+            report = self._perception.update(result, odo)
+            self.tracks, detections = report.tracks, report.detections
         plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
                                                tracks=self.tracks))
-        self.last_plan = plan
-        if plan.passages is not self._passages:  # a plan between replans carries the same passages
-            self._passages = plan.passages
-            for p in plan.passages:
-                self.passage_points[p.gate_id] = p.passage_w_m
         if self._confirmed[0] is not self.tracks:  # the tracks change at the camera rate
             self._confirmed = (self.tracks, len(self.tracks.confirmed()))
         kappa = plan.kappa_cmd_1pm
         out = self._controller.step(controller_input(obs, kappa))
-        return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
-                                                tracks_confirmed=self._confirmed[1])
+        return joint_command(out), DriverInfo(
+            kappa_cmd_1pm=kappa, edging_cmd_rad=out.edging_cmd_rad, zmp_y_est_m=out.zmp_y_est_m,
+            stability_index=out.stability_index, planner_status=str(plan.status.value),
+            tracks_confirmed=self._confirmed[1], detections=detections, tracks=self.tracks, passages=plan.passages)
 
     def summary(self) -> dict[str, Any]:
         return self.perception.summary() if self._perception is not None else {"mode": "none"}
@@ -180,8 +195,11 @@ class TrackReplay:
         self._controller: StabilityController | None = None
         self._preview_s = math.nan  # run.replay_preview_s, set by reset
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
-        self._controller = StabilityController(config)
+    def needs_camera(self, config: Config) -> bool:
+        return False
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self._controller = build_controller(config)
         self._preview_s = config.run.replay_preview_s
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:

@@ -13,7 +13,7 @@ import importlib
 import importlib.util
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -136,24 +136,21 @@ def _kappa_sine(text: str) -> tuple[float, float]:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from autoski.autonomy import Autonomy, SineCurvature
+    from autoski.episode import EpisodeHook, run_autonomy
     from autoski.openloop import ConstantEdging
-    from autoski.rundir import prepare_out_dir, write_run
-    from autoski.runner import Driver, DriverInfo, EndHook, EpisodeInterrupted, EpisodeResult, run_episode
+    from autoski.rundir import prepare_out_dir
+    from autoski.runner import Driver, EpisodeInterrupted, EpisodeResult
     from sim.course import Course, check_closed_loop_course
-    from sim.messages import StepResult
 
     config = _config_arg(args)
     course = _course_arg(args)
     assert isinstance(course, Course)
     driver: Driver
-    passage_points: list[tuple[float, float]] = []
-    autonomy: Autonomy | None = None
     if not args.open_loop:
         if args.kappa_sine is not None or args.edging_deg != 0.0:
             _fail("--kappa-sine and --edging-deg need --open-loop")
         check_closed_loop_course(course, args.course or f"--seed {args.seed}")
-        autonomy = Autonomy()
-        driver = autonomy
+        driver = Autonomy()
         label = f"{config.perception.mode} perception, torso {config.controller.torso}"
     elif args.kappa_sine is not None:
         amp, period = _kappa_sine(args.kappa_sine)
@@ -186,54 +183,26 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
 
-    hooks: list[Callable[[StepResult, DriverInfo], None]] = []
-    end_hooks: list[EndHook] = []
-    closers: list[Callable[[], None]] = []
-    telemetry = None
+    hooks: list[EpisodeHook] = []
     if args.video:
         from autoski.video import CameraRecorder
 
-        recorder = CameraRecorder(out / "camera.mp4", config, autonomy)
-        hooks.append(recorder)
-        closers.append(recorder.close)
+        hooks.append(CameraRecorder(out / "camera.mp4", config))
     if address is not None:
         from autoski.telemetry import TelemetryHook
 
-        telemetry = TelemetryHook(address, every=config.sim.control_hz // config.camera.hz)
-        hooks.append(telemetry)
-        end_hooks.append(telemetry.finish)
-        closers.append(telemetry.close)
+        hooks.append(TelemetryHook(address, every=config.sim.control_hz // config.camera.hz))
     if rerun_path is not None:
         from autoski.rerun_log import RerunLog
 
-        log = RerunLog(rerun_path, course, config, autonomy)
-        hooks.append(log)
-        closers.append(log.close)
-
-    def on_tick(result: StepResult, info: DriverInfo) -> None:
-        for hook in hooks:
-            hook(result, info)
-
-    def on_end(result: StepResult) -> None:
-        for hook in end_hooks:
-            hook(result)
-
-    render = args.video or (not args.open_loop and config.perception.mode == "vision")
+        hooks.append(RerunLog(rerun_path, course, config))
     code = 0
     result: EpisodeResult
     try:
-        result = run_episode(course, config, config.run.seed, driver, render=render, progress=sys.stderr.isatty(),
-                             on_tick=on_tick if hooks else None, on_end=on_end if end_hooks else None)
-    except EpisodeInterrupted as stop:  # Ctrl-C: the episode so far is kept
+        result, _ = run_autonomy(course, config, config.run.seed, out=out, hooks=hooks, driver=driver, label=label,
+                                 progress=sys.stderr.isatty())
+    except EpisodeInterrupted as stop:  # Ctrl-C: the episode so far is written
         result, code = stop.result, EXIT_INTERRUPTED
-    finally:
-        for close in closers:
-            close()
-    if telemetry is not None:
-        result.metrics["telemetry"] = telemetry.summary()
-    if autonomy is not None:
-        passage_points = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
-    write_run(out, course, config, result, label=label, passage_points=passage_points)
     _print_summary(result.metrics, out)
     if code == EXIT_INTERRUPTED:
         sys.stderr.write("autoski: interrupted (the episode so far is kept)\n")

@@ -26,7 +26,10 @@ class ConstantEdging:
         self._dt = 0.01
         self._target = 0.0
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
+    def needs_camera(self, config: Config) -> bool:
+        return False
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
         legs = legs_for_edging(LateralModel.from_config(config.robot, config.ski), self.edging_rad)
         self._target = legs.leg_right_m
         self._q = 0.0

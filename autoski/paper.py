@@ -20,11 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from autoski.autonomy import Autonomy, TrackReplay
+from autoski.autonomy import TrackReplay
 from autoski.config import Config, replace_path
+from autoski.episode import run_autonomy
 from autoski.plots import course_map, forces_plot, zmp_plot
-from autoski.rundir import write_json, write_run
-from autoski.runner import EpisodeResult, run_episode
+from autoski.rundir import write_json
+from autoski.runner import EpisodeResult
 from autoski.trace import TraceRow
 from sim.course import Course
 
@@ -67,20 +68,16 @@ def outer_ski_fraction(rows: list[TraceRow], course: Course, turns: int) -> floa
 
 def run_paper(course: Course, config: Config, out: Path, progress: bool) -> dict[str, Any]:
     results: dict[str, EpisodeResult] = {}
-    first = Autonomy()
+    points: list[tuple[float, float]] = []  # the first run's passage points, drawn on both tracks
     for torso in TORSO_MODES:
         cfg = replace_path(config, "controller.torso", torso, "paper")
-        if torso == TORSO_MODES[0]:
-            driver: Autonomy | TrackReplay = first
-            render = cfg.perception.mode == "vision"
-        else:
-            driver = TrackReplay(results[TORSO_MODES[0]].rows)
-            render = False
-        results[torso] = run_episode(course, cfg, cfg.run.seed, driver, render=render, progress=progress)
         run_dir = out / torso
         run_dir.mkdir(parents=True, exist_ok=True)
-        points = [first.passage_points[k] for k in sorted(first.passage_points)]
-        write_run(run_dir, course, cfg, results[torso], label=f"torso {torso}", passage_points=points)
+        driver = None if torso == TORSO_MODES[0] else TrackReplay(results[TORSO_MODES[0]].rows)
+        results[torso], recorded = run_autonomy(course, cfg, cfg.run.seed, out=run_dir, driver=driver,
+                                                label=f"torso {torso}", passage_points=points or None,
+                                                progress=progress)
+        points = points or recorded
     locked, controlled = results["locked"], results["controlled"]
     comparison = {
         "version": 1,

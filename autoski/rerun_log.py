@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from autoski.autonomy import Autonomy
 from autoski.config import Config
 from autoski.perception_pipeline import camera_pose_s
 from autoski.runner import DriverInfo
@@ -31,15 +30,17 @@ RGB = {GateColor.RED: (220, 30, 30), GateColor.BLUE: (30, 60, 220)}
 
 
 class RerunLog:
-    """Runner hook writing an .rrd recording."""
+    """Episode hook writing an .rrd recording from what each tick carries (the step result, the driver's
+    ``DriverInfo`` with its detections and tracks); it logs the camera frames when there are any."""
 
-    def __init__(self, path: Path, course: Course, config: Config, autonomy: Autonomy | None) -> None:
+    needs_camera = False
+
+    def __init__(self, path: Path, course: Course, config: Config) -> None:
         import rerun as rr
 
         self.rr: Any = rr
         self.rec: Any = rr.RecordingStream("autoski")
         self.rec.save(str(path))
-        self.autonomy = autonomy
         self.camera = PinholeCamera.from_config(config.camera)
         self._track: list[tuple[float, float, float]] = []
         self._log_course(course)
@@ -61,7 +62,7 @@ class RerunLog:
                                      radii=[o.radius_m for o in course.obstacles], colors=[(90, 80, 70)]),
                          static=True)
 
-    def __call__(self, result: StepResult, info: DriverInfo) -> None:
+    def on_tick(self, result: StepResult, info: DriverInfo) -> None:
         rr, rec = self.rr, self.rec
         tr, ob = result.truth, result.observation
         rec.set_time("sim_time", duration=tr.t_s)
@@ -79,10 +80,7 @@ class RerunLog:
         rec.log("world/track", rr.LineStrips3D([self._track], colors=[(20, 120, 20)]))
         rec.log("world/robot", rr.Points3D([[tr.x_m, tr.y_m, 0.3]], radii=[0.3], colors=[(240, 140, 20)]))
         rec.log("camera/image", rr.Image(frame.rgb))
-        if self.autonomy is None:
-            return
-        pipeline = self.autonomy.perception
-        det = pipeline.last_detections if pipeline.mode == "vision" else None
+        det = info.detections
         if det is not None:
             boxes = [(p.panel_box_px.u0_px, p.panel_box_px.v0_px, p.panel_box_px.u1_px, p.panel_box_px.v1_px)
                      for g in det.gates for p in g.poles]
@@ -92,18 +90,20 @@ class RerunLog:
             obs_boxes = [(o.box_px.u0_px, o.box_px.v0_px, o.box_px.u1_px, o.box_px.v1_px) for o in det.obstacles]
             rec.log("camera/obstacles", rr.Boxes2D(array=np.array(obs_boxes).reshape(-1, 4),
                                                    array_format=rr.Box2DFormat.XYXY, colors=[(90, 90, 90)]))
+        if info.tracks is None:
+            return
         odo = ob.odometry
-        pose = Pose2D(odo.x_m, odo.y_m, odo.heading_rad)
-        cam = camera_pose_s(frame)
-        pts, labels = [], []
-        for t in self.autonomy.tracks.confirmed():
-            sx, sy = pose.to_skier(t.center_w_m)
-            uv, depth = self.camera.project(cam, np.array([[sx, sy, 0.0]]))
-            if depth[0] > 0.0:
-                pts.append(uv[0].tolist())
-                labels.append(str(t.track_id))
-        rec.log("camera/tracks", rr.Points2D(np.array(pts).reshape(-1, 2), labels=labels, colors=[(0, 200, 0)],
+        pixels = self.camera.track_pixels(camera_pose_s(frame), Pose2D(odo.x_m, odo.y_m, odo.heading_rad),
+                                          info.tracks.confirmed())
+        rec.log("camera/tracks", rr.Points2D(np.array([[u, v] for _, u, v in pixels]).reshape(-1, 2),
+                                             labels=[str(i) for i, _, _ in pixels], colors=[(0, 200, 0)],
                                              radii=[3.0]))
+
+    def on_end(self, last: StepResult) -> None:
+        return
+
+    def metrics(self) -> dict[str, Any]:
+        return {}
 
     def close(self) -> None:
         self.rec.flush()

@@ -24,6 +24,8 @@ from tqdm import tqdm
 from autoski.config import Config
 from autoski.metrics import episode_metrics
 from autoski.trace import TraceRow, trace_row
+from perception.messages import Detections, TrackList
+from planning.messages import Passage
 from sim.course import Course
 from sim.messages import EpisodeStatus, JointCommand, StepResult
 from sim.simulator import Simulator
@@ -41,12 +43,20 @@ class DriverInfo:
     stability_index: float = NAN
     planner_status: str = ""
     tracks_confirmed: int = 0
+    # what the autonomy saw and planned this tick, for the hooks (video, Rerun): the frame's detections (vision,
+    # on camera ticks), the track list in force and the passages of the plan
+    detections: Detections | None = None
+    tracks: TrackList | None = None
+    passages: tuple[Passage, ...] = ()
 
 
 class Driver(Protocol):
-    """Turns each step result into the next joint command."""
+    """Turns each step result into the next joint command; ``needs_camera`` says whether it reads the trunk
+    camera's frames under ``config`` (the episode then renders them)."""
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None: ...
+    def needs_camera(self, config: Config) -> bool: ...
+
+    def reset(self, course: Course, config: Config, seed: int) -> None: ...
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]: ...
 
@@ -135,11 +145,11 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
                desc=course.name, leave=False)
     with _InterruptAtTick() as stop:
         try:
-            result = sim.reset(course, config, seed, render=render)
+            result = sim.reset(course, config.simulator_setup, seed, render=render)
             last = result
             if on_reset is not None:
                 on_reset(sim)
-            driver.reset(course, config, seed, result)
+            driver.reset(course, config, seed)
             status = result.status
             done_m = 0
             while result.status is EpisodeStatus.RUNNING:

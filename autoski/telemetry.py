@@ -215,8 +215,10 @@ def _reason(exc: BaseException) -> str:
 
 
 class TelemetryHook:
-    """Runner hook: one packet per camera period (the truth pose, the IMU orientation, the joints), and with
-    ``finish`` (the runner's end hook) the final state with the episode-over flag, whatever the tick count."""
+    """Episode hook: one packet per camera period (``on_tick``: the truth pose, the IMU orientation, the joints),
+    and at the end (``on_end``) the final state with the episode-over flag, whatever the tick count."""
+
+    needs_camera = False
 
     def __init__(self, address: tuple[str, int], every: int = 10) -> None:
         if every < 1:
@@ -233,15 +235,19 @@ class TelemetryHook:
             leg_left_m=ob.leg_left_m, leg_right_m=ob.leg_right_m, trunk_rad=ob.trunk_rad, speed_mps=tr.speed_mps,
             episode_over=episode_over))
 
-    def __call__(self, result: Any, info: Any) -> None:
+    def on_tick(self, result: Any, info: Any) -> None:
         due = self._tick % self.every == 0
         self._tick += 1
         if due:
             self._send(result, result.status.value != "running")
 
-    def finish(self, result: Any) -> None:
+    def on_end(self, result: Any) -> None:
         """Send the final state (``result``: the last step result) with flags bit 0 (episode over) set."""
         self._send(result, True)
+
+    def metrics(self) -> dict[str, Any]:
+        """``telemetry`` in ``metrics.json``: where the packets went, how many, the send errors."""
+        return {"telemetry": self.summary()}
 
     def summary(self) -> dict[str, object]:
         """``address`` (host:port), ``packets_sent`` (sent without error), ``send_errors`` (packets that could

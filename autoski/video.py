@@ -16,7 +16,6 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.autonomy import Autonomy
 from autoski.config import Config
 from autoski.perception_pipeline import camera_pose_s
 from autoski.runner import DriverInfo
@@ -94,34 +93,34 @@ class CameraVideo:
 
 
 class CameraRecorder:
-    """Runner hook: every camera frame of the episode, annotated with the autonomy's detections and tracks."""
+    """Episode hook: every camera frame of the episode, annotated with the detections and confirmed tracks the
+    driver reports (``DriverInfo``); it needs the camera rendered."""
 
-    def __init__(self, path: Path, config: Config, autonomy: Autonomy | None) -> None:
+    needs_camera = True
+
+    def __init__(self, path: Path, config: Config) -> None:
         self.video = CameraVideo(path, fps=config.camera.hz)
         self.camera = PinholeCamera.from_config(config.camera)
-        self.autonomy = autonomy
 
-    def __call__(self, result: StepResult, info: DriverInfo) -> None:
+    def on_tick(self, result: StepResult, info: DriverInfo) -> None:
         frame = result.observation.frame
         if frame is None:
             return
-        detections = None
         pixels: list[tuple[int, float, float]] = []
-        if self.autonomy is not None:
-            pipeline = self.autonomy.perception
-            detections = pipeline.last_detections if pipeline.mode == "vision" else None
+        if info.tracks is not None:
             odo = result.observation.odometry
-            pose = Pose2D(odo.x_m, odo.y_m, odo.heading_rad)
-            cam = camera_pose_s(frame)
-            for t in self.autonomy.tracks.confirmed():
-                sx, sy = pose.to_skier(t.center_w_m)
-                uv, depth = self.camera.project(cam, np.array([[sx, sy, 0.0]]))
-                if depth[0] > 0.0:
-                    pixels.append((t.track_id, float(uv[0, 0]), float(uv[0, 1])))
+            pixels = self.camera.track_pixels(camera_pose_s(frame), Pose2D(odo.x_m, odo.y_m, odo.heading_rad),
+                                              info.tracks.confirmed())
         tr = result.truth
         status = (f"t {tr.t_s:5.1f} s  v {tr.speed_mps:4.1f} m/s  edging {math.degrees(tr.edging_rad):+5.1f} deg  "
                   f"trunk {math.degrees(tr.trunk_rad):+5.1f} deg  {info.planner_status}")
-        self.video.add(annotate(frame.rgb, detections=detections, track_pixels=pixels, status=status))
+        self.video.add(annotate(frame.rgb, detections=info.detections, track_pixels=pixels, status=status))
+
+    def on_end(self, last: StepResult) -> None:
+        return
+
+    def metrics(self) -> dict[str, Any]:
+        return {}
 
     def close(self) -> None:
         self.video.close()

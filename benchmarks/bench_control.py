@@ -16,9 +16,9 @@ import os
 import statistics
 import time
 
+from autoski.autonomy import build_controller
 from autoski.config import Config
-from autoski.skigeometry import carving_curvature
-from control.controller import StabilityController
+from autoski.foundation.physics import carving_curvature
 from control.fuzzy import FuzzyRegulator
 from control.inverse_model import edging_for_curvature_fast
 from control.lateral_model import pendulum_state
@@ -31,7 +31,7 @@ REPEATS = 5
 
 def _inputs(cfg: Config) -> list[ControllerInput]:
     """A recorded closed loop: 60 s of a slalom at speeds from 2 to 5 m/s."""
-    ctl = StabilityController(cfg)
+    ctl = build_controller(cfg)
     dt = 1.0 / cfg.sim.control_hz
     ql = qr = qt = 0.0
     rates = (0.0, 0.0, 0.0)
@@ -58,7 +58,7 @@ def main() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})   # one core
     cfg = Config()
     inputs = _inputs(cfg)
-    ctl = StabilityController(cfg)
+    ctl = build_controller(cfg)
     clock = time.perf_counter_ns
     best: list[int] = []
     for _ in range(REPEATS):

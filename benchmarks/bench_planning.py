@@ -17,18 +17,19 @@ import os
 import statistics
 import time
 
+from autoski.autonomy import build_planner
 from autoski.config import Config
 from perception.messages import (
     GateColor,
     GateTrack,
     ObstacleEstimate,
     ObstacleKind,
-    PerceptionSource,
+    PerceptionMode,
     Pose2D,
     TrackList,
     TrackStatus,
 )
-from planning import Planner, PlannerInput
+from planning import PlannerInput
 from sim.course import Course, GeneratorSpec, generate_course
 
 SEEDS = (1, 2, 3)  # 1, 2 and 0 obstacles
@@ -46,11 +47,11 @@ def _tracks(t_s: float, pose: Pose2D, course: Course) -> TrackList:
                   for i, g in enumerate(course.gates) if seen(g.x_m, g.y_m))
     obstacles = tuple(ObstacleEstimate(k, ObstacleKind.ROCK, (o.x_m, o.y_m), o.radius_m, 10, t_s)
                       for k, o in enumerate(course.obstacles) if seen(o.x_m, o.y_m))
-    return TrackList(t_s, PerceptionSource.ORACLE, gates, obstacles)
+    return TrackList(t_s, PerceptionMode.ORACLE, gates, obstacles)
 
 
 def _record(cfg: Config, course: Course) -> list[PlannerInput]:
-    planner = Planner(cfg)
+    planner = build_planner(cfg)
     dt = 1.0 / cfg.sim.control_hz
     x, y, psi, kappa, t = course.start.x_m, course.start.y_m, 0.0, 0.0, 0.0
     tracks = _tracks(0.0, Pose2D(x, y, psi), course)
@@ -85,7 +86,7 @@ def main() -> None:
         samples: list[int] = []
         replans: list[bool] = []
         for inputs in runs:
-            planner = Planner(cfg)
+            planner = build_planner(cfg)
             for inp in inputs:
                 before = planner.plan
                 t0 = clock()

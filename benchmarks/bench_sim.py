@@ -35,9 +35,9 @@ def main() -> None:
     course = generate_course(3)
     sim = Simulator()
     ticks = 2000  # 20 s of simulated time
-    sim.reset(course, cfg, seed=0, render=False)
+    sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     wall_phys, n_phys = _drive(sim, ticks)
-    sim.reset(course, cfg, seed=0, render=True)
+    sim.reset(course, cfg.simulator_setup, seed=0, render=True)
     wall_full, n_full = _drive(sim, ticks)
     scene = sim.scene
     assert scene is not None

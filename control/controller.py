@@ -65,9 +65,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from autoski.config import Config
-from autoski.skigeometry import INVERSE_REGION_RAD, carving_curvature
+from autoski.foundation.physics import GRAVITY_MPS2, INVERSE_REGION_RAD, carving_curvature
+from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
+from control.config import ControllerConfig
 from control.estimation import filtered_rate
 from control.fuzzy import FuzzyRegulator, FuzzyStatus
 from control.inverse_model import EdgingStatus, InverseInteractionModel, edging_for_curvature_fast
@@ -75,6 +77,7 @@ from control.lateral_model import LateralModel, leg_offset_for_edging, pendulum_
 from control.messages import ControllerInput, ControllerOutput, ControlStatus
 from control.motion import AxisLimits, AxisState, CriticallyDampedAxis, JerkLimitedAxis
 from control.stability import (
+    SupportRegion,
     balanced_edging,
     stability_index,
     stable_edging,
@@ -84,7 +87,7 @@ from control.stability import (
     trunk_sensitivity,
     zmp_on_snow,
 )
-from control.zmp import GRAVITY_MPS2, ZmpStatus, lateral_gravity, newton_euler
+from control.zmp import ZmpStatus, lateral_gravity, newton_euler
 
 # the status bits as plain ints while a tick runs (``ControlStatus`` once, at the end: Flag arithmetic is slow)
 _EDGING_BALANCED = ControlStatus.EDGING_BALANCED.value
@@ -131,8 +134,13 @@ class ControllerState:
     trunk_authority: float
 
 
-INITIAL_STATE = ControllerState(False, 0.0, AxisState(0.0, 0.0, 0.0), AxisState(0.0, 0.0, 0.0),
-                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+INITIAL_STATE = ControllerState(
+    started=False, t_s=0.0, legs=AxisState(0.0, 0.0, 0.0), trunk=AxisState(0.0, 0.0, 0.0),
+    leg_left_rate_mps=0.0, leg_right_rate_mps=0.0, trunk_rate_radps=0.0,
+    leg_left_acc_mps2=0.0, leg_right_acc_mps2=0.0, trunk_acc_radps2=0.0,
+    need_index=1.0, need_index_rate_1ps=0.0, radial_accel_mps2=0.0, radial_jerk_mps3=0.0,
+    roll_deficit_rad=0.0, trunk_authority=0.0,
+)
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
@@ -166,16 +174,18 @@ def _minimax_lean(es: list[float], ks: list[float]) -> float:
 class StabilityController:
     """Curvature command -> leg and trunk targets, with the paper's ZMP-based torso/leg regulation."""
 
-    def __init__(self, config: Config) -> None:
-        robot = config.robot
-        ctl = config.controller
-        self.model = LateralModel.from_config(robot, config.ski, math.radians(ctl.edge_contact_deg))
-        self.ski = config.ski
+    def __init__(self, *, controller: ControllerConfig, robot: RobotConfig, ski: SkiConfig, snow: SnowConfig,
+                 dt_s: float) -> None:
+        """``controller``: its section; the robot on its skis (the lateral model), the snow (the inverse model's
+        penetration depth); ``dt_s``: the nominal control period."""
+        ctl = controller
+        self.model = LateralModel.from_config(robot, ski, math.radians(ctl.edge_contact_deg))
+        self.ski = ski
         self.locked = ctl.torso == "locked"
         self.max_edging_rad = min(math.radians(ctl.max_edging_deg), self.model.max_edging_rad)
-        self.inverse = InverseInteractionModel(config.ski, config.snow, self.model.mass_kg, self.max_edging_rad)
+        self.inverse = InverseInteractionModel(ski, snow, self.model.mass_kg, self.max_edging_rad)
         self.fuzzy = FuzzyRegulator(ctl.fuzzy)
-        self.nominal_dt_s = 1.0 / config.sim.control_hz
+        self.nominal_dt_s = dt_s
         self.stroke_m = robot.leg_stroke_m
         self.leg_speed_mps = min(ctl.leg_speed_mps, robot.leg_speed_limit_mps)
         self.trunk_speed_radps = min(ctl.trunk_speed_radps, robot.trunk_speed_limit_radps)
@@ -218,228 +228,363 @@ class StabilityController:
     def edging_for_command(self, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
                            gravity_z_mps2: float) -> tuple[float, float, float, float, ControlStatus]:
         """The legs' chain before the fuzzy correction: (feed-forward, balanced, capped, depth, status)."""
-        ff, balanced, capped, depth, status = self._edging_chain(kappa_1pm, speed_mps, gravity_y_mps2, gravity_z_mps2)
+        ff, balanced, capped, depth, status = _edging(self.inverse, self.model, self.ski, self.tolerance,
+                                                      self.max_edging_rad, self.index_floor, kappa_1pm, speed_mps,
+                                                      gravity_y_mps2, gravity_z_mps2)
         return ff, balanced, capped, depth, ControlStatus(status)
-
-    def _edging_chain(self, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
-                      gravity_z_mps2: float) -> tuple[float, float, float, float, int]:
-        """``edging_for_command`` with the status as ``ControlStatus`` bits."""
-        status = 0
-        cmd = self.inverse.edging(kappa_1pm, speed_mps, gravity_z_mps2)
-        if cmd.status is EdgingStatus.SATURATED:
-            status |= _EDGING_SATURATED
-        ff = cmd.edging_rad
-        balanced = ff
-        if self.tolerance > 0.0 and abs(ff) >= INVERSE_REGION_RAD and cmd.status is EdgingStatus.OK:
-            hi = edging_for_curvature_fast(self.ski, (1.0 + self.tolerance) * kappa_1pm, cmd.depth_m,
-                                           self.max_edging_rad)
-            balanced = balanced_edging(self.model, self.ski, ff, hi, speed_mps, cmd.depth_m, gravity_y_mps2,
-                                       gravity_z_mps2)
-            if balanced != ff:
-                status |= _EDGING_BALANCED
-        capped = stable_edging(self.model, self.ski, balanced, speed_mps, cmd.depth_m, gravity_y_mps2,
-                               gravity_z_mps2, self.index_floor)
-        if capped != balanced:
-            status |= _EDGING_CAPPED
-        return ff, balanced, capped, cmd.depth_m, status
 
     def advance(self, state: ControllerState, inp: ControllerInput) -> tuple[ControllerState, ControllerOutput]:
         """The pure tick: (state, input) -> (next state, output); ``self`` holds only constants."""
         model = self.model
-        status = 0
-        started = state.started
-        dt = inp.t_s - state.t_s
-        if not started:
-            dt = self.nominal_dt_s
-        elif not 0.0 < dt <= MAX_STEP_S:
-            dt = self.nominal_dt_s
-            status |= _TIME_STEP_INVALID
-        v = inp.speed_mps
-
-        # ---- 1. ZMP estimate, stability index, movement ----------------------------------------------
-        if started:
-            tau = self.accel_tau_s
-            acc_l = filtered_rate(state.leg_left_rate_mps, inp.leg_left_rate_mps, state.leg_left_acc_mps2, dt, tau)
-            acc_r = filtered_rate(state.leg_right_rate_mps, inp.leg_right_rate_mps, state.leg_right_acc_mps2,
-                                  dt, tau)
-            acc_t = filtered_rate(state.trunk_rate_radps, inp.trunk_rate_radps, state.trunk_acc_radps2, dt, tau)
-        else:
-            acc_l = acc_r = acc_t = 0.0
-        st = pendulum_state(model, inp.leg_left_m, inp.leg_right_m, inp.trunk_rad,
-                            inp.leg_left_rate_mps, inp.leg_right_rate_mps, inp.trunk_rate_radps,
-                            acc_l, acc_r, acc_t)
-        theta = st.edging_rad
-        # the snow gives under the more loaded ski: the base rolls short of the leg kinematics (and the
-        # carve follows the roll); a low-passed estimate of the deficit is added to the leg targets
-        deficit = theta - inp.edging_rad
-        roll_deficit = state.roll_deficit_rad
-        if abs(deficit) > self.mismatch_rad:
-            status |= _EDGING_MISMATCH
-        elif started:
-            roll_deficit += dt / (self.compliance_tau_s + dt) * (_clip(deficit, -self.deficit_max_rad,
-                                                                       self.deficit_max_rad) - roll_deficit)
-        gy, gz = lateral_gravity(inp.phi_rad, inp.slope_rad)
-        a_r = v * v * inp.kappa_meas_1pm
-        ne = newton_euler(model, st, gy, gz, a_r, inp.kappa_meas_1pm)
-        region = support_region(model, inp.leg_left_m, inp.leg_right_m)
-        if ne.status is ZmpStatus.OK:
-            zmp_y = zmp_on_snow(ne.zmp_y_m, theta, model, ne.lateral_force_n / ne.normal_force_n)
-            index = stability_index(zmp_y, region)
-            # the same robot with its trunk upright and still (the trunk's static share of the ZMP and the
-            # reaction of its acceleration removed)
-            upright_y = zmp_y - (static_zmp_y(model, theta, inp.trunk_rad, gy, gz, a_r)
-                                 - static_zmp_y(model, theta, 0.0, gy, gz, a_r)) - self.zmp_per_trunk_accel_m * acc_t
-            index_upright = stability_index(upright_y, region)
-        else:
-            zmp_y = upright_y = region.msp_y_m
-            index = index_upright = NO_SUPPORT_STABILITY_INDEX
-            status |= _NO_SUPPORT
-        if index < 0.0:
-            status |= _ZMP_OUTSIDE
-        jerk = filtered_rate(state.radial_accel_mps2, a_r, state.radial_jerk_mps3, dt, self.rate_tau_s) \
-            if started else 0.0
-
-        # ---- 2. edging: inverse interaction model, balance within the tolerance, stability cap -------
-        ff, balanced, capped, depth, edging_status = self._edging_chain(inp.kappa_cmd_1pm, v, gy, gz)
-        status |= edging_status
-
-        # ---- 3. need: the legs alone (trunk upright), now, on the way and where the legs are heading ---
-        # e = (y_ZMP - y_MSP) / b_sr (Phi = 1 - e^2) at each state, and its sensitivity k to the trunk
         limit = self.trunk_limit_rad
-        a_goal = v * v * carving_curvature(self.ski, capped, depth)
-        e_goal = static_offset(model, capped, 0.0, gy + a_goal, gz)
-        k_goal = trunk_sensitivity(model, capped, gy + a_goal, gz)
-        e_now = (upright_y - region.msp_y_m) / region.half_width_m
-        k_now = trunk_sensitivity(model, theta, gy + a_r, gz)
-        # where the legs will be when a trunk motion started now takes effect: their reference moving on
-        # at its rate for the preview time, as far as the target or as far as it needs to stop (a reference
-        # moving away from its target, or too fast to stop on it, runs on); at rest, accelerating toward it
-        legs_now = state.legs.value if started else 0.5 * (inp.leg_right_m - inp.leg_left_m)
-        legs_rate = state.legs.rate if started else 0.0
-        legs_goal = leg_offset_for_edging(model, capped)
-        legs_brake = 0.0   # the legs' reference acceleration on arrival there (braking to a stop)
-        if legs_rate != 0.0:
-            legs_stop = legs_now + legs_rate * abs(legs_rate) / (2.0 * self.legs_accel_mps2)
-            if (legs_goal - legs_now) * legs_rate > 0.0 and abs(legs_goal - legs_now) > abs(legs_stop - legs_now):
-                legs_stop = legs_goal
-            ahead = legs_now + legs_rate * self.preview_s
-            legs_pred = _clip(ahead, min(legs_now, legs_stop), max(legs_now, legs_stop))
-            if legs_pred != ahead:
-                run = abs(legs_stop - legs_now)
-                need_brake = legs_rate * legs_rate / (2.0 * run) if run > 0.0 else self.legs_accel_mps2
-                legs_brake = -math.copysign(min(need_brake, self.legs_accel_mps2), legs_rate)
-        else:
-            reach = 0.5 * self.legs_accel_mps2 * self.preview_s * self.preview_s
-            legs_pred = _clip(legs_goal, legs_now - reach, legs_now + reach)
-        theta_pred = math.atan2(2.0 * legs_pred, model.spacing_m)
-        lat_pred = gy + v * v * carving_curvature(self.ski, theta_pred, depth)
-        # braking the lean moves the ZMP too (an inverted pendulum): -0.16 m per m/s^2 of delta at 0 deg
-        cp = math.cos(theta_pred)
-        e_brake = self.zmp_per_leg_accel_m * cp * cp * legs_brake * cp / (0.5 * model.spacing_m)
-        es = [e_now, static_offset(model, theta_pred, 0.0, lat_pred, gz) + e_brake]
-        ks = [k_now, trunk_sensitivity(model, theta_pred, lat_pred, gz)]
-        # on the way: Howe's curvature stays near its 5 deg value down to 5 deg of edging, so a turn left
-        # (or entered) at speed passes the lean of 5 deg with the full radial load
-        for bound in (INVERSE_REGION_RAD, -INVERSE_REGION_RAD):
-            if (theta - bound) * (theta_pred - bound) < 0.0:
-                lat = gy + v * v * carving_curvature(self.ski, bound, depth)
-                es.append(static_offset(model, bound, 0.0, lat, gz))
-                ks.append(trunk_sensitivity(model, bound, lat, gz))
-        worst = max(abs(e) for e in es)
-        need = 1.0 - worst * worst if ne.status is ZmpStatus.OK else NO_SUPPORT_STABILITY_INDEX
-        # the trunk lean that keeps all of them furthest inside (minimax of |e + k q|, k > 0)
-        q_free = _minimax_lean(es, ks)
-        trunk_balance = _clip(q_free, -limit, limit)
-        if trunk_balance != q_free:
-            status |= _TORSO_SATURATED
-        need_rate = filtered_rate(state.need_index, need, state.need_index_rate_1ps, dt, self.rate_tau_s) \
-            if started else 0.0
-        # what the trunk's best lean (within its range) leaves of the goal's instability: the legs' business
-        q_goal = -e_goal / k_goal
-        e_best = e_goal + k_goal * _clip(q_goal, -limit, limit)
-        index_best = 1.0 - e_best * e_best
-
-        # ---- 4. fuzzy regulator (inputs independent of the torso mode) -------------------------------
-        # trunk authority from the need (trunk upright); leg correction from what even the trunk's best
-        # lean at the goal leaves ("when with torso we can not compensate ... we have to use legs")
-        saturation = 1.0 if limit <= 0.0 else min(abs(q_free) / limit, 1.0)
-        saturation_goal = 1.0 if limit <= 0.0 else min(abs(q_goal) / limit, 1.0)
-        movement = abs(jerk)
-        fz = self.fuzzy.evaluate_split((need, need_rate, movement, saturation),
-                                       (index_best, need_rate, movement, saturation_goal))
-        if fz.status is not FuzzyStatus.OK:
-            status |= _FUZZY_NO_RULE
-        # the trunk's authority is released slowly: a need that flickers above the threshold within a turn
-        # does not send the trunk back and forth (each start pushes the ZMP the wrong way)
-        w_fuzzy = _clip(fz.trunk, 0.0, 1.0)
-        w_trunk = max(w_fuzzy, state.trunk_authority - dt / self.release_s) if self.release_s > 0.0 else w_fuzzy
-        u_legs = _clip(fz.legs, 0.0, 1.0)
-
-        # ---- 5. trunk --------------------------------------------------------------------------------------
-        trunk_ref = state.trunk if started else AxisState(_clip(inp.trunk_rad, -limit, limit),
-                                                          _clip(inp.trunk_rate_radps, -self.trunk_speed_radps,
-                                                                self.trunk_speed_radps), 0.0)
-        trunk_target = 0.0 if self.locked else w_trunk * trunk_balance
-        trunk_ref = self.trunk_axis.step(trunk_ref, trunk_target, dt)
-        if abs(trunk_ref.value - trunk_target) > 1e-9:
-            status |= _TRUNK_RATE_LIMITED
-
-        # ---- 6. legs: fuzzy correction, inverse kinematics ------------------------------------------
-        reduced = max(0.0, abs(capped) - u_legs * self.correction_max_rad)
-        target = math.copysign(reduced, capped)
-        if reduced < abs(capped):
-            status |= _EDGING_REDUCED
-        stroke = self.stroke_m
-        if started:
-            legs_ref = state.legs
-        else:
-            legs_ref = AxisState(_clip(0.5 * (inp.leg_right_m - inp.leg_left_m), -stroke, stroke),
-                                 _clip(0.5 * (inp.leg_right_rate_mps - inp.leg_left_rate_mps),
-                                       -self.leg_speed_mps, self.leg_speed_mps), 0.0)
-        delta_target = _clip(leg_offset_for_edging(model, target), -stroke, stroke)
-
-        # ---- 7. smooth references ------------------------------------------------------------------------
-        legs_ref = self.legs_axis.step(legs_ref, delta_target, dt)
-        if abs(legs_ref.value - delta_target) > 1e-9:
-            status |= _LEGS_RATE_LIMITED
-        delta = _clip(legs_ref.value + 0.5 * model.spacing_m * roll_deficit, -stroke, stroke)
-
-        new_state = ControllerState(True, inp.t_s, legs_ref, trunk_ref,
-                                    inp.leg_left_rate_mps, inp.leg_right_rate_mps, inp.trunk_rate_radps,
-                                    acc_l, acc_r, acc_t, need, need_rate, a_r, jerk, roll_deficit,
-                                    w_trunk)
-        out = ControllerOutput(
-            t_s=inp.t_s,
-            leg_left_m=-delta,
-            leg_right_m=delta,
-            trunk_rad=trunk_ref.value,
-            leg_left_rate_mps=-legs_ref.rate,
-            leg_right_rate_mps=legs_ref.rate,
-            trunk_rate_radps=trunk_ref.rate,
-            edging_cmd_rad=math.atan2(2.0 * delta, model.spacing_m),
-            edging_target_rad=target,
-            edging_ff_rad=ff,
-            edging_balanced_rad=balanced,
-            edging_stable_rad=capped,
-            edging_correction_rad=capped - target,
-            penetration_m=depth,
-            zmp_y_est_m=zmp_y,
-            msp_y_m=region.msp_y_m,
-            support_half_width_m=region.half_width_m,
-            stability_index=index,
-            stability_index_upright=index_upright,
-            stability_index_goal=1.0 - e_goal * e_goal,
-            stability_index_need=need,
-            stability_index_need_rate_1ps=need_rate,
-            stability_index_best=index_best,
-            normal_force_n=ne.normal_force_n,
-            radial_accel_mps2=a_r,
-            radial_jerk_mps3=jerk,
-            trunk_balance_rad=trunk_balance,
-            torso_saturation=saturation,
-            fuzzy_trunk=w_trunk,
-            fuzzy_legs=u_legs,
-            status=ControlStatus(status),
+        dt, status = _time_step(state.started, inp.t_s, state.t_s, self.nominal_dt_s)
+        est = _zmp_estimate(model, state, inp, dt, self.accel_tau_s, self.rate_tau_s, self.mismatch_rad,
+                            self.compliance_tau_s, self.deficit_max_rad, self.zmp_per_trunk_accel_m)
+        edging = _edging(self.inverse, model, self.ski, self.tolerance, self.max_edging_rad, self.index_floor,
+                         inp.kappa_cmd_1pm, inp.speed_mps, est.gy, est.gz)
+        need = _need(model, self.ski, limit, self.legs_accel_mps2, self.preview_s, self.zmp_per_leg_accel_m,
+                     self.rate_tau_s, state, inp, dt, est, edging)
+        reg = _regulate(self.fuzzy, limit, self.release_s, state.trunk_authority, dt, need, est.jerk)
+        trunk, trunk_status = _trunk_reference(self.trunk_axis, self.locked, limit, self.trunk_speed_radps, state,
+                                               inp, reg.w_trunk, need.trunk_balance, dt)
+        target = _legs_target(model, self.stroke_m, self.leg_speed_mps, self.correction_max_rad, edging.capped,
+                              reg.u_legs, state, inp)
+        legs, delta, legs_status = _legs_reference(self.legs_axis, model.spacing_m, self.stroke_m, target,
+                                                   est.roll_deficit, dt)
+        status |= est.status | edging.status | need.status | reg.status | trunk_status | target.status | legs_status
+        new_state = ControllerState(
+            started=True, t_s=inp.t_s, legs=legs, trunk=trunk,
+            leg_left_rate_mps=inp.leg_left_rate_mps, leg_right_rate_mps=inp.leg_right_rate_mps,
+            trunk_rate_radps=inp.trunk_rate_radps,
+            leg_left_acc_mps2=est.acc_l, leg_right_acc_mps2=est.acc_r, trunk_acc_radps2=est.acc_t,
+            need_index=need.need, need_index_rate_1ps=need.need_rate,
+            radial_accel_mps2=est.a_r, radial_jerk_mps3=est.jerk,
+            roll_deficit_rad=est.roll_deficit, trunk_authority=reg.w_trunk,
         )
-        return new_state, out
+        return new_state, _output(inp, model.spacing_m, est, edging, need, reg, trunk, legs, target.target, delta,
+                                  status)
 
+
+
+# ------------------------------------------------------------------------------------------ the sections of a tick
+# ``StabilityController.advance`` calls these in order. Each is a function of the previous state, the input,
+# the sections before it and the controller's constants (passed in); its status bits are plain ints.
+
+
+class _Estimate(NamedTuple):
+    """Section 1: the measured state's ZMP and stability index, and what the next state keeps of it."""
+
+    acc_l: float  # filtered accelerations of the measured joints
+    acc_r: float
+    acc_t: float
+    theta: float  # the edging of the leg kinematics
+    roll_deficit: float  # low-passed: how far the base rolls short of theta
+    gy: float  # gravity in the lateral plane
+    gz: float
+    a_r: float  # radial acceleration v^2 kappa_meas
+    jerk: float  # its filtered rate
+    supported: bool  # positive normal force (else the indices are NO_SUPPORT_STABILITY_INDEX)
+    normal_force_n: float
+    region: SupportRegion
+    zmp_y: float
+    upright_y: float  # the ZMP of the same robot with its trunk upright and still
+    phi: float  # stability index (eq. 14)
+    phi_upright: float  # and with the trunk upright and still
+    status: int
+
+
+class _Edging(NamedTuple):
+    """Section 2: the legs' chain before the fuzzy correction."""
+
+    ff: float  # the inverse interaction model's edging (eq. 2)
+    balanced: float  # within the curvature tolerance, the upright robot's ZMP on the MSP
+    capped: float  # capped at the standing-still index floor
+    depth: float  # penetration depth of the nominal ski load
+    status: int
+
+
+class _Need(NamedTuple):
+    """Section 3: the index the legs alone give and the trunk lean that serves it best."""
+
+    e_goal: float  # (y_ZMP - y_MSP) / b_sr where the legs are heading, trunk upright
+    need: float  # Phi_need: the lowest index now, on the way and at the preview
+    need_rate: float  # its filtered rate
+    q_free: float  # the balancing lean (minimax), unlimited
+    trunk_balance: float  # the balancing lean within the trunk's limit
+    q_goal: float  # the lean that centres the goal's ZMP, unlimited
+    index_best: float  # the goal's index with the trunk's best lean within its limit
+    status: int
+
+
+class _Regulation(NamedTuple):
+    """Section 4: the fuzzy regulator's outputs."""
+
+    saturation: float  # torso saturation: the balancing lean over the trunk's range
+    w_trunk: float  # trunk authority (released slowly)
+    u_legs: float  # leg correction
+    status: int
+
+
+class _LegsTarget(NamedTuple):
+    """Section 6: the legs' target and the reference it starts from."""
+
+    target: float  # the edging after the fuzzy correction
+    start: AxisState  # the legs' reference before this tick's step
+    delta: float  # the target's leg offset (inverse kinematics), within the stroke
+    status: int
+
+
+def _time_step(started: bool, t_s: float, prev_t_s: float, nominal_dt_s: float) -> tuple[float, int]:
+    """The step since the previous tick and its status: the nominal step on the first tick, and in place of a
+    non-positive step or one above ``MAX_STEP_S`` (``TIME_STEP_INVALID``)."""
+    if not started:
+        return nominal_dt_s, 0
+    dt = t_s - prev_t_s
+    if not 0.0 < dt <= MAX_STEP_S:
+        return nominal_dt_s, _TIME_STEP_INVALID
+    return dt, 0
+
+
+def _zmp_estimate(model: LateralModel, state: ControllerState, inp: ControllerInput, dt: float, accel_tau_s: float,
+                  rate_tau_s: float, mismatch_rad: float, compliance_tau_s: float, deficit_max_rad: float,
+                  zmp_per_trunk_accel_m: float) -> _Estimate:
+    """Section 1: the measured joints through Newton-Euler (eqs. 4, 9-13), the ZMP moved onto the snow, the
+    support region and the stability index (eq. 14); the roll deficit and the radial jerk (movement)."""
+    status = 0
+    started = state.started
+    if started:
+        tau = accel_tau_s
+        acc_l = filtered_rate(state.leg_left_rate_mps, inp.leg_left_rate_mps, state.leg_left_acc_mps2, dt, tau)
+        acc_r = filtered_rate(state.leg_right_rate_mps, inp.leg_right_rate_mps, state.leg_right_acc_mps2, dt, tau)
+        acc_t = filtered_rate(state.trunk_rate_radps, inp.trunk_rate_radps, state.trunk_acc_radps2, dt, tau)
+    else:
+        acc_l = acc_r = acc_t = 0.0
+    st = pendulum_state(model, inp.leg_left_m, inp.leg_right_m, inp.trunk_rad,
+                        inp.leg_left_rate_mps, inp.leg_right_rate_mps, inp.trunk_rate_radps,
+                        acc_l, acc_r, acc_t)
+    theta = st.edging_rad
+    # the snow gives under the more loaded ski: the base rolls short of the leg kinematics (and the
+    # carve follows the roll); a low-passed estimate of the deficit is added to the leg targets
+    deficit = theta - inp.edging_rad
+    roll_deficit = state.roll_deficit_rad
+    if abs(deficit) > mismatch_rad:
+        status |= _EDGING_MISMATCH
+    elif started:
+        roll_deficit += dt / (compliance_tau_s + dt) * (_clip(deficit, -deficit_max_rad, deficit_max_rad)
+                                                        - roll_deficit)
+    gy, gz = lateral_gravity(inp.phi_rad, inp.slope_rad)
+    v = inp.speed_mps
+    a_r = v * v * inp.kappa_meas_1pm
+    ne = newton_euler(model, st, gy, gz, a_r, inp.kappa_meas_1pm)
+    region = support_region(model, inp.leg_left_m, inp.leg_right_m)
+    supported = ne.status is ZmpStatus.OK
+    if supported:
+        zmp_y = zmp_on_snow(ne.zmp_y_m, theta, model, ne.lateral_force_n / ne.normal_force_n)
+        index = stability_index(zmp_y, region)
+        # the same robot with its trunk upright and still (the trunk's static share of the ZMP and the
+        # reaction of its acceleration removed)
+        upright_y = zmp_y - (static_zmp_y(model, theta, inp.trunk_rad, gy, gz, a_r)
+                             - static_zmp_y(model, theta, 0.0, gy, gz, a_r)) - zmp_per_trunk_accel_m * acc_t
+        index_upright = stability_index(upright_y, region)
+    else:
+        zmp_y = upright_y = region.msp_y_m
+        index = index_upright = NO_SUPPORT_STABILITY_INDEX
+        status |= _NO_SUPPORT
+    if index < 0.0:
+        status |= _ZMP_OUTSIDE
+    jerk = filtered_rate(state.radial_accel_mps2, a_r, state.radial_jerk_mps3, dt, rate_tau_s) if started else 0.0
+    return _Estimate(acc_l, acc_r, acc_t, theta, roll_deficit, gy, gz, a_r, jerk, supported, ne.normal_force_n,
+                     region, zmp_y, upright_y, index, index_upright, status)
+
+
+def _edging(inverse: InverseInteractionModel, model: LateralModel, ski: SkiConfig, tolerance: float,
+            max_edging_rad: float, index_floor: float, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
+            gravity_z_mps2: float) -> _Edging:
+    """Section 2: the curvature command through the inverse interaction model (eq. 2), balanced within the
+    curvature tolerance in Howe's region, capped at the standing-still index floor."""
+    status = 0
+    cmd = inverse.edging(kappa_1pm, speed_mps, gravity_z_mps2)
+    if cmd.status is EdgingStatus.SATURATED:
+        status |= _EDGING_SATURATED
+    ff = cmd.edging_rad
+    balanced = ff
+    if tolerance > 0.0 and abs(ff) >= INVERSE_REGION_RAD and cmd.status is EdgingStatus.OK:
+        hi = edging_for_curvature_fast(ski, (1.0 + tolerance) * kappa_1pm, cmd.depth_m, max_edging_rad)
+        balanced = balanced_edging(model, ski, ff, hi, speed_mps, cmd.depth_m, gravity_y_mps2, gravity_z_mps2)
+        if balanced != ff:
+            status |= _EDGING_BALANCED
+    capped = stable_edging(model, ski, balanced, speed_mps, cmd.depth_m, gravity_y_mps2, gravity_z_mps2, index_floor)
+    if capped != balanced:
+        status |= _EDGING_CAPPED
+    return _Edging(ff, balanced, capped, cmd.depth_m, status)
+
+
+def _legs_preview(legs_now: float, legs_rate: float, legs_goal: float, accel_mps2: float,
+                  preview_s: float) -> tuple[float, float]:
+    """(where the legs' reference will be ``preview_s`` later, its acceleration on arrival there).
+
+    It moves on at its rate as far as the target or as far as it needs to stop (a reference moving away
+    from its target, or too fast to stop on it, runs on), braking on arrival; at rest, it accelerates
+    toward the target."""
+    legs_brake = 0.0
+    if legs_rate != 0.0:
+        legs_stop = legs_now + legs_rate * abs(legs_rate) / (2.0 * accel_mps2)
+        if (legs_goal - legs_now) * legs_rate > 0.0 and abs(legs_goal - legs_now) > abs(legs_stop - legs_now):
+            legs_stop = legs_goal
+        ahead = legs_now + legs_rate * preview_s
+        legs_pred = _clip(ahead, min(legs_now, legs_stop), max(legs_now, legs_stop))
+        if legs_pred != ahead:
+            run = abs(legs_stop - legs_now)
+            need_brake = legs_rate * legs_rate / (2.0 * run) if run > 0.0 else accel_mps2
+            legs_brake = -math.copysign(min(need_brake, accel_mps2), legs_rate)
+    else:
+        reach = 0.5 * accel_mps2 * preview_s * preview_s
+        legs_pred = _clip(legs_goal, legs_now - reach, legs_now + reach)
+    return legs_pred, legs_brake
+
+
+def _need(model: LateralModel, ski: SkiConfig, limit: float, legs_accel_mps2: float, preview_s: float,
+          zmp_per_leg_accel_m: float, rate_tau_s: float, state: ControllerState, inp: ControllerInput, dt: float,
+          est: _Estimate, edging: _Edging) -> _Need:
+    """Section 3: the index the legs alone give (trunk upright) now, on the way and where the legs are heading;
+    the lowest is Phi_need, and the trunk lean that keeps all of them furthest inside the balancing lean.
+
+    e = (y_ZMP - y_MSP) / b_sr (Phi = 1 - e^2) at each state, and its sensitivity k to the trunk."""
+    v = inp.speed_mps
+    gy, gz, theta = est.gy, est.gz, est.theta
+    capped, depth = edging.capped, edging.depth
+    a_goal = v * v * carving_curvature(ski, capped, depth)
+    e_goal = static_offset(model, capped, 0.0, gy + a_goal, gz)
+    k_goal = trunk_sensitivity(model, capped, gy + a_goal, gz)
+    e_now = (est.upright_y - est.region.msp_y_m) / est.region.half_width_m
+    k_now = trunk_sensitivity(model, theta, gy + est.a_r, gz)
+    # where the legs will be when a trunk motion started now takes effect
+    started = state.started
+    legs_now = state.legs.value if started else 0.5 * (inp.leg_right_m - inp.leg_left_m)
+    legs_rate = state.legs.rate if started else 0.0
+    legs_pred, legs_brake = _legs_preview(legs_now, legs_rate, leg_offset_for_edging(model, capped),
+                                          legs_accel_mps2, preview_s)
+    theta_pred = math.atan2(2.0 * legs_pred, model.spacing_m)
+    lat_pred = gy + v * v * carving_curvature(ski, theta_pred, depth)
+    # braking the lean moves the ZMP too (an inverted pendulum): -0.16 m per m/s^2 of delta at 0 deg
+    cp = math.cos(theta_pred)
+    e_brake = zmp_per_leg_accel_m * cp * cp * legs_brake * cp / (0.5 * model.spacing_m)
+    es = [e_now, static_offset(model, theta_pred, 0.0, lat_pred, gz) + e_brake]
+    ks = [k_now, trunk_sensitivity(model, theta_pred, lat_pred, gz)]
+    # on the way: Howe's curvature stays near its 5 deg value down to 5 deg of edging, so a turn left
+    # (or entered) at speed passes the lean of 5 deg with the full radial load
+    for bound in (INVERSE_REGION_RAD, -INVERSE_REGION_RAD):
+        if (theta - bound) * (theta_pred - bound) < 0.0:
+            lat = gy + v * v * carving_curvature(ski, bound, depth)
+            es.append(static_offset(model, bound, 0.0, lat, gz))
+            ks.append(trunk_sensitivity(model, bound, lat, gz))
+    worst = max(abs(e) for e in es)
+    need = 1.0 - worst * worst if est.supported else NO_SUPPORT_STABILITY_INDEX
+    # the trunk lean that keeps all of them furthest inside (minimax of |e + k q|, k > 0)
+    q_free = _minimax_lean(es, ks)
+    trunk_balance = _clip(q_free, -limit, limit)
+    status = _TORSO_SATURATED if trunk_balance != q_free else 0
+    need_rate = filtered_rate(state.need_index, need, state.need_index_rate_1ps, dt, rate_tau_s) if started else 0.0
+    # what the trunk's best lean (within its range) leaves of the goal's instability: the legs' business
+    q_goal = -e_goal / k_goal
+    e_best = e_goal + k_goal * _clip(q_goal, -limit, limit)
+    return _Need(e_goal, need, need_rate, q_free, trunk_balance, q_goal, 1.0 - e_best * e_best, status)
+
+
+def _regulate(fuzzy: FuzzyRegulator, limit: float, release_s: float, trunk_authority: float, dt: float,
+              need: _Need, jerk: float) -> _Regulation:
+    """Section 4: the fuzzy regulator (section 3.3), its inputs independent of the torso mode: the trunk
+    authority from the need (trunk upright), released slowly from ``trunk_authority``; the leg correction from
+    what even the trunk's best lean at the goal leaves ("when with torso we can not compensate ... we have to
+    use legs")."""
+    saturation = 1.0 if limit <= 0.0 else min(abs(need.q_free) / limit, 1.0)
+    saturation_goal = 1.0 if limit <= 0.0 else min(abs(need.q_goal) / limit, 1.0)
+    movement = abs(jerk)
+    fz = fuzzy.evaluate_split((need.need, need.need_rate, movement, saturation),
+                              (need.index_best, need.need_rate, movement, saturation_goal))
+    status = _FUZZY_NO_RULE if fz.status is not FuzzyStatus.OK else 0
+    # released slowly: a need that flickers above the threshold within a turn does not send the trunk back
+    # and forth (each start pushes the ZMP the wrong way)
+    w_fuzzy = _clip(fz.trunk, 0.0, 1.0)
+    w_trunk = max(w_fuzzy, trunk_authority - dt / release_s) if release_s > 0.0 else w_fuzzy
+    return _Regulation(saturation, w_trunk, _clip(fz.legs, 0.0, 1.0), status)
+
+
+def _trunk_reference(axis: CriticallyDampedAxis, locked: bool, limit: float, speed_radps: float,
+                     state: ControllerState, inp: ControllerInput, w_trunk: float, trunk_balance: float,
+                     dt: float) -> tuple[AxisState, int]:
+    """Section 5: the trunk's reference one step toward w x (balancing lean), or 0 when ``locked``; on the
+    first tick it starts from the measured trunk."""
+    if state.started:
+        start = state.trunk
+    else:
+        start = AxisState(_clip(inp.trunk_rad, -limit, limit), _clip(inp.trunk_rate_radps, -speed_radps, speed_radps),
+                          0.0)
+    target = 0.0 if locked else w_trunk * trunk_balance
+    ref = axis.step(start, target, dt)
+    return ref, (_TRUNK_RATE_LIMITED if abs(ref.value - target) > 1e-9 else 0)
+
+
+def _legs_target(model: LateralModel, stroke_m: float, speed_mps: float, correction_max_rad: float, capped: float,
+                 u_legs: float, state: ControllerState, inp: ControllerInput) -> _LegsTarget:
+    """Section 6: the fuzzy legs take u x edging_correction_max off the edging's magnitude; inverse kinematics
+    to the leg offset delta; on the first tick the reference starts from the measured legs."""
+    reduced = max(0.0, abs(capped) - u_legs * correction_max_rad)
+    target = math.copysign(reduced, capped)
+    status = _EDGING_REDUCED if reduced < abs(capped) else 0
+    if state.started:
+        start = state.legs
+    else:
+        start = AxisState(_clip(0.5 * (inp.leg_right_m - inp.leg_left_m), -stroke_m, stroke_m),
+                          _clip(0.5 * (inp.leg_right_rate_mps - inp.leg_left_rate_mps), -speed_mps, speed_mps), 0.0)
+    delta = _clip(leg_offset_for_edging(model, target), -stroke_m, stroke_m)
+    return _LegsTarget(target, start, delta, status)
+
+
+def _legs_reference(axis: JerkLimitedAxis, spacing_m: float, stroke_m: float, legs: _LegsTarget,
+                    roll_deficit: float, dt: float) -> tuple[AxisState, float, int]:
+    """Section 7: the legs' jerk-limited reference one step toward the target, and the leg offset it
+    commands with the roll deficit added (within the stroke)."""
+    ref = axis.step(legs.start, legs.delta, dt)
+    status = _LEGS_RATE_LIMITED if abs(ref.value - legs.delta) > 1e-9 else 0
+    delta = _clip(ref.value + 0.5 * spacing_m * roll_deficit, -stroke_m, stroke_m)
+    return ref, delta, status
+
+
+def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, edging: _Edging, need: _Need,
+            reg: _Regulation, trunk: AxisState, legs: AxisState, target: float, delta: float,
+            status: int) -> ControllerOutput:
+    """The joint targets and what the tick found on the way."""
+    return ControllerOutput(
+        t_s=inp.t_s,
+        leg_left_m=-delta,
+        leg_right_m=delta,
+        trunk_rad=trunk.value,
+        leg_left_rate_mps=-legs.rate,
+        leg_right_rate_mps=legs.rate,
+        trunk_rate_radps=trunk.rate,
+        edging_cmd_rad=math.atan2(2.0 * delta, spacing_m),
+        edging_target_rad=target,
+        edging_ff_rad=edging.ff,
+        edging_balanced_rad=edging.balanced,
+        edging_stable_rad=edging.capped,
+        edging_correction_rad=edging.capped - target,
+        penetration_m=edging.depth,
+        zmp_y_est_m=est.zmp_y,
+        msp_y_m=est.region.msp_y_m,
+        support_half_width_m=est.region.half_width_m,
+        stability_index=est.phi,
+        stability_index_upright=est.phi_upright,
+        stability_index_goal=1.0 - need.e_goal * need.e_goal,
+        stability_index_need=need.need,
+        stability_index_need_rate_1ps=need.need_rate,
+        stability_index_best=need.index_best,
+        normal_force_n=est.normal_force_n,
+        radial_accel_mps2=est.a_r,
+        radial_jerk_mps3=est.jerk,
+        trunk_balance_rad=need.trunk_balance,
+        torso_saturation=reg.saturation,
+        fuzzy_trunk=reg.w_trunk,
+        fuzzy_legs=reg.u_legs,
+        status=ControlStatus(status),
+    )

@@ -1,5 +1,5 @@
 """Fuzzy regulator of the torso and legs, paper section 3.3: a Mamdani system whose membership functions and
-rules are data (``autoski.config.FuzzyConfig``).
+rules are data (``control.config.FuzzyConfig``).
 
 Paper rule: "At low radial forces, gravitational forces are dominant. In this case the stability index
 is below 0.5 and the controller stabilizes the system with the slow torso movement ... When index is
@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import FuzzyConfig, FuzzyVariableConfig
+from control.config import FuzzyConfig, FuzzyVariableConfig
 
 
 class FuzzyStatus(Enum):

@@ -2,12 +2,13 @@
 
     r_Howe = L^2 / (8 [ (W_S + W_T - 2 W_W) / (4 cos theta) + d sin theta ])                  (2)
 
-The forward model is ``autoski.skigeometry.carving_curvature`` (the simulator's truth uses the same
+The forward model is ``autoski.foundation.physics.carving_curvature`` (the simulator's truth uses the same
 function): Howe above 5 deg, curvature linear in theta below. ``edging_for_curvature_fast`` solves the
-same equation as ``autoski.skigeometry.edging_for_curvature`` (the tests hold them within 1e-9 rad) by
+same equation as ``autoski.foundation.physics.edging_for_curvature`` (the tests hold them within 1e-9 rad) by
 a bracketed Newton iteration instead of a 60-step bisection (about 2 us instead of 23 us: the control
 tick budget is 100 us). The penetration depth d comes from the nominal ski load, the robot's weight and
-radial load shared equally by the two skis, over the snow stiffness, capped at ``max_penetration_m``.
+radial load shared equally by the two skis, over the snow stiffness, capped at ``max_penetration_m``
+(``autoski.foundation.physics.penetration_depth_m``, the simulator's own).
 """
 
 from __future__ import annotations
@@ -16,20 +17,26 @@ import math
 from enum import Enum
 from typing import NamedTuple
 
-from autoski.config import SkiConfig, SnowConfig
-from autoski.skigeometry import INVERSE_REGION_RAD, carving_curvature, edging_for_curvature, howe_radius_m
+from autoski.foundation.physics import (
+    INVERSE_REGION_RAD,
+    carving_curvature,
+    edging_for_curvature,
+    howe_radius_m,
+    penetration_depth_m,
+)
+from autoski.foundation.records import SkiConfig, SnowConfig
 
 
 def ski_penetration_m(snow: SnowConfig, mass_kg: float, normal_accel_mps2: float, radial_accel_mps2: float) -> float:
     """d = (nominal load of one ski) / stiffness, capped: the load is half of m |(g_n, a_r)|."""
     load_n = 0.5 * mass_kg * math.hypot(normal_accel_mps2, radial_accel_mps2)
-    return min(load_n / snow.stiffness_npm, snow.max_penetration_m)
+    return penetration_depth_m(snow, load_n)
 
 
 def edging_for_curvature_fast(ski: SkiConfig, kappa_1pm: float, depth_m: float, max_edging_rad: float) -> float:
     """The signed edging carving ``kappa_1pm`` with penetration ``depth_m``, clipped at ``max_edging_rad``.
 
-    Same result as ``autoski.skigeometry.edging_for_curvature``. Above 5 deg it solves
+    Same result as ``autoski.foundation.physics.edging_for_curvature``. Above 5 deg it solves
     f(theta) = c / cos theta + d sin theta - L^2 |kappa| / 8 = 0 (c the sidecut depth), f increasing on
     (0, pi/2), by Newton steps from the d = 0 root (where f >= 0), kept inside a bisection bracket.
     """

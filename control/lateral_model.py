@@ -38,7 +38,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import NamedTuple
 
-from autoski.config import RobotConfig, SkiConfig, box_inertia_kgm2
+from autoski.foundation.physics import box_inertia_kgm2
+from autoski.foundation.records import RobotConfig, SkiConfig
 
 DEFAULT_EDGE_CONTACT_RAD = math.radians(1.2)  # measured in the simulator: the ski is on its edge past ~1.2 deg
 

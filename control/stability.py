@@ -33,8 +33,8 @@ import math
 from enum import Enum
 from typing import NamedTuple
 
-from autoski.config import SkiConfig
-from autoski.skigeometry import carving_curvature
+from autoski.foundation.physics import carving_curvature
+from autoski.foundation.records import SkiConfig
 from control.lateral_model import LateralModel, edge_contact
 
 

@@ -29,9 +29,9 @@ import math
 from enum import Enum
 from typing import NamedTuple
 
+from autoski.foundation.physics import GRAVITY_MPS2
 from control.lateral_model import LateralModel, PendulumState
 
-GRAVITY_MPS2 = 9.81
 _MIN_RADIUS_FACTOR = 0.1  # 1 - kappa y_i is floored here: no body at or beyond the turn centre
 
 

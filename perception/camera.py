@@ -1,6 +1,6 @@
 """Camera geometry: pinhole intrinsics, projection S -> pixels, pixel rays, the local snow plane.
 
-The intrinsics are the ones of ``autoski.config.CameraConfig`` (the simulator renders with the same
+The intrinsics are the ones of ``autoski.foundation.records.CameraConfig`` (the simulator renders with the same
 numbers): u = fx X/Z + cx, v = fy Y/Z + cy in the OpenCV optical frame C (x right, y down, z forward),
 pixel centres at integer coordinates. The camera pose in the skier frame S comes from the observation
 (``messages.CameraPose``); the local snow plane is z_S = 0.
@@ -13,13 +13,14 @@ overhead would dominate.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from autoski.config import CameraConfig
-from perception.messages import CameraPose, Vec2, Vec3
+from autoski.foundation.records import CameraConfig
+from perception.messages import CameraPose, GateTrack, Pose2D, Vec2, Vec3
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -79,6 +80,18 @@ class PinholeCamera:
         rot = rotation_matrix(pose)
         p = np.atleast_2d(np.asarray(points_s, dtype=np.float64)) - np.asarray(pose.position_s_m)
         return self.project_camera(p @ rot)  # (R^T p^T)^T = p R
+
+    def track_pixels(self, pose: CameraPose, odometry: Pose2D,
+                     tracks: Sequence[GateTrack]) -> list[tuple[int, float, float]]:
+        """(id, u, v) of each track's centre on the ground in front of the camera: the tracks (in W, the
+        odometry's frame) drawn back into the image they came from (video and Rerun overlays)."""
+        pixels: list[tuple[int, float, float]] = []
+        for t in tracks:
+            sx, sy = odometry.to_skier(t.center_w_m)
+            uv, depth = self.project(pose, np.array([[sx, sy, 0.0]]))
+            if depth[0] > 0.0:
+                pixels.append((t.track_id, float(uv[0, 0]), float(uv[0, 1])))
+        return pixels
 
     def rays_camera(self, uv: FloatArray) -> FloatArray:
         """Unit ray directions (N, 3) in C through pixels (N, 2)."""

@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import ConfigError, atomic_output, read_input_bytes, write_text_atomic
+from autoski.foundation.schema import ConfigError, atomic_output, read_input_bytes, write_text_atomic
 
 FORMAT = "autoski-frames"
 VERSION = 1

@@ -48,8 +48,9 @@ import numpy as np
 import numpy.typing as npt
 from cv2.typing import MatLike
 
-from autoski.config import DetectorConfig, GateGeometryConfig
+from autoski.foundation.records import GateGeometryConfig
 from perception.camera import FrameGeometry, PinholeCamera
+from perception.config import DetectorConfig
 from perception.messages import (
     CameraPose,
     Detections,

@@ -13,13 +13,18 @@ z forward). A gate's line runs along W y (course file: poles at (x_m, y_m +- wid
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 Mat2 = tuple[tuple[float, float], tuple[float, float]]
 Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+FloatArray = NDArray[np.float64]
 
 
 class GateColor(StrEnum):
@@ -62,7 +67,9 @@ class TrackStatus(StrEnum):
     DELETED = "deleted"  # reported once, in the update that deleted the track
 
 
-class PerceptionSource(StrEnum):
+class PerceptionMode(StrEnum):
+    """``perception.mode``: the camera, detector and tracker, or ground truth with noise (no rendering)."""
+
     VISION = "vision"
     ORACLE = "oracle"
 
@@ -114,6 +121,16 @@ class CameraPose:
             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
         )
         return CameraPose(tuple(float(v) for v in position_s_m), rot, up_s)  # type: ignore[arg-type]
+
+    @staticmethod
+    def from_rotations(position_s_m: Sequence[float] | FloatArray, rotation_s_c: FloatArray,
+                       rotation_w_c: FloatArray) -> CameraPose:
+        """The pose from the optical frame's rotations in S and in W (3x3, columns C's axes), with gravity's up in
+        S: up_S = R_SC (R_WC^T e_z), W's z expressed in C and then in S."""
+        up = rotation_s_c @ rotation_w_c[2, :]
+        return CameraPose(position_s_m=(float(position_s_m[0]), float(position_s_m[1]), float(position_s_m[2])),
+                          rotation_s_c=tuple(tuple(float(v) for v in row) for row in rotation_s_c),  # type: ignore[arg-type]
+                          up_s=(float(up[0]), float(up[1]), float(up[2])))
 
     def quaternion_xyzw(self) -> tuple[float, float, float, float]:
         """The rotation as a unit quaternion (x, y, z, w) with w >= 0."""
@@ -227,9 +244,30 @@ class TrackList:
     """The perception output at ``t_s``: gate tracks (ordered by id) and obstacles, in W."""
 
     t_s: float
-    source: PerceptionSource
+    source: PerceptionMode
     tracks: tuple[GateTrack, ...]
     obstacles: tuple[ObstacleEstimate, ...] = ()
 
     def confirmed(self) -> tuple[GateTrack, ...]:
         return tuple(t for t in self.tracks if t.status is TrackStatus.CONFIRMED)
+
+
+@dataclass(frozen=True)
+class PerceptionSample:
+    """What a perception source is given once per camera period: the time, the odometry pose, and either the
+    camera image with the camera's pose (vision) or the true skier pose (oracle: a simulation's ground truth)."""
+
+    t_s: float
+    odometry_w: Pose2D
+    image_rgb: NDArray[np.uint8] | None = None
+    camera: CameraPose | None = None
+    true_pose_w: Pose2D | None = None
+
+
+@dataclass(frozen=True)
+class PerceptionReport:
+    """What a perception source made of a sample: the tracks for the planner, and the detections of the frame
+    (vision; None for the oracle)."""
+
+    tracks: TrackList
+    detections: Detections | None = None

@@ -30,8 +30,8 @@ from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from autoski.config import TrackerConfig
 from perception.camera import PinholeCamera
+from perception.config import TrackerConfig
 from perception.messages import CameraPose, Mat2, ObstacleDetection, ObstacleEstimate, ObstacleKind, Pose2D, Vec2
 
 FloatArray = npt.NDArray[np.float64]

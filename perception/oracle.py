@@ -7,6 +7,9 @@ the skier; reports come out ``delay_s`` late. Positions are expressed in the odo
 frame the planner pairs with the odometry pose), so a drifting odometry shifts the oracle's gates exactly
 as it shifts the vision tracker's.
 
+``OracleFusion`` folds the reports into tracks (an inverse-variance mean per id: gates and obstacles are
+static), and ``OraclePerception`` is the oracle as a ``PerceptionSource`` (``perception.source``).
+
 All randomness comes from the ``numpy.random.Generator`` passed in; the same number of draws is made per
 gate and call whatever the outcome, so runs are reproducible draw for draw.
 """
@@ -16,17 +19,19 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from autoski.config import OracleConfig
+from perception.config import OracleConfig
 from perception.messages import (
     GateColor,
     GateTrack,
     ObstacleEstimate,
     ObstacleKind,
-    PerceptionSource,
+    PerceptionMode,
+    PerceptionReport,
+    PerceptionSample,
     Pose2D,
     TrackList,
     TrackStatus,
@@ -108,11 +113,11 @@ class OracleSource:
                                     width_m=mem.width_m, cov_w=((s2, 0.0, 0.0), (0.0, s2, 0.0), (0.0, 0.0, w2)),
                                     hits=mem.hits, misses=0, first_seen_s=mem.first_seen_s,
                                     last_seen_s=mem.last_seen_s))
-        self._queue.append(TrackList(t_s=t_s, source=PerceptionSource.ORACLE, tracks=tuple(tracks)))
+        self._queue.append(TrackList(t_s=t_s, source=PerceptionMode.ORACLE, tracks=tuple(tracks)))
         while self._queue and self._queue[0].t_s <= t_s - cfg.delay_s + 1e-9:
             self._current = self._queue.popleft()
         if self._current is None:
-            return TrackList(t_s=t_s - cfg.delay_s, source=PerceptionSource.ORACLE, tracks=())
+            return TrackList(t_s=t_s - cfg.delay_s, source=PerceptionMode.ORACLE, tracks=())
         return self._current
 
 
@@ -148,3 +153,89 @@ class OracleObstacles:
             self._seen[i] = ObstacleEstimate(obstacle_id=i, kind=kind, center_w_m=(wx, wy), radius_m=radius, hits=hits,
                                              last_seen_s=t_s)
         return tuple(self._seen[i] for i in sorted(self._seen))
+
+
+class OracleFusion:
+    """The oracle's reports fused into tracks: gates and obstacles are static in W, so each id's position
+    (and gate width) is the inverse-variance weighted mean of its reports so far.
+
+    The oracle draws fresh noise every report (sigma = position_sigma_m + position_sigma_per_m * range,
+    about 0.25 m at 20 m); unfused, the planner's passage windows and keep-out discs jumped by that much
+    between replans and the line and obstacle sides flip-flopped. Vision's tracker (a Kalman filter per
+    gate) does the same for its tracks.
+    """
+
+    def __init__(self, cfg: OracleConfig) -> None:
+        self._cfg = cfg
+        self._gates: dict[int, tuple[float, float, float, float, float]] = {}  # id: (sum w, w x, w y, ww, ww w)
+        self._obstacles: dict[int, tuple[float, float, float, float]] = {}  # id: (sum w, w x, w y, w r)
+        self._obstacle_seen_s: dict[int, float] = {}
+        self._last: tuple[TrackList, TrackList] | None = None  # (report, fused): a report is fused once
+
+    def fuse(self, tracks: TrackList, obstacles: tuple[ObstacleEstimate, ...], odometry: Pose2D) -> TrackList:
+        if self._last is not None and self._last[0] is tracks:
+            return replace(self._last[1], obstacles=self._fuse_obstacles(obstacles, odometry))
+        fused_list = TrackList(t_s=tracks.t_s, source=tracks.source, tracks=self._fuse_gates(tracks),
+                               obstacles=self._fuse_obstacles(obstacles, odometry))
+        self._last = (tracks, fused_list)
+        return fused_list
+
+    def _fuse_gates(self, tracks: TrackList) -> tuple[GateTrack, ...]:
+        fused: list[GateTrack] = []
+        for tr in tracks.tracks:
+            if tr.last_seen_s < tracks.t_s:  # not reported now (dropout, out of view): keep the fused estimate
+                prev = self._gates.get(tr.track_id)
+            else:
+                sw, sx, sy, swd, sd = self._gates.get(tr.track_id, (0.0, 0.0, 0.0, 0.0, 0.0))
+                w = 1.0 / max(tr.cov_w[0][0], 1e-9)
+                wd = 1.0 / max(tr.cov_w[2][2], 1e-9)
+                prev = (sw + w, sx + w * tr.center_w_m[0], sy + w * tr.center_w_m[1], swd + wd, sd + wd * tr.width_m)
+                self._gates[tr.track_id] = prev
+            if prev is None:
+                fused.append(tr)
+                continue
+            sw, sx, sy, swd, sd = prev
+            v, vd = 1.0 / sw, 1.0 / swd
+            fused.append(replace(tr, center_w_m=(sx / sw, sy / sw), width_m=sd / swd,
+                                 cov_w=((v, 0.0, 0.0), (0.0, v, 0.0), (0.0, 0.0, vd))))
+        return tuple(fused)
+
+    def _fuse_obstacles(self, obstacles: tuple[ObstacleEstimate, ...],
+                        odometry: Pose2D) -> tuple[ObstacleEstimate, ...]:
+        obs: list[ObstacleEstimate] = []
+        for ob in obstacles:
+            acc = self._obstacles.get(ob.obstacle_id)
+            if acc is None or ob.last_seen_s > self._obstacle_seen_s.get(ob.obstacle_id, -math.inf):
+                self._obstacle_seen_s[ob.obstacle_id] = ob.last_seen_s
+                rng_m = math.hypot(ob.center_w_m[0] - odometry.x_m, ob.center_w_m[1] - odometry.y_m)
+                sigma = self._cfg.position_sigma_m + self._cfg.position_sigma_per_m * rng_m
+                w = 1.0 / max(sigma * sigma, 1e-9)
+                sw, sx, sy, sr = acc or (0.0, 0.0, 0.0, 0.0)
+                acc = (sw + w, sx + w * ob.center_w_m[0], sy + w * ob.center_w_m[1], sr + w * ob.radius_m)
+                self._obstacles[ob.obstacle_id] = acc
+            sw, sx, sy, sr = acc
+            obs.append(replace(ob, center_w_m=(sx / sw, sy / sw), radius_m=sr / sw))
+        return tuple(obs)
+
+
+class OraclePerception:
+    """The ``oracle`` perception source: the course's true gates and obstacles in the field of view of the true
+    pose, with noise, dropout and delay (``OracleSource``, ``OracleObstacles``), fused per id (``OracleFusion``)."""
+
+    mode = PerceptionMode.ORACLE
+
+    def __init__(self, gates: Sequence[TruthGate], obstacles: Sequence[tuple[float, float, float, ObstacleKind]],
+                 cfg: OracleConfig, rng: np.random.Generator) -> None:
+        self._gates = OracleSource(gates, cfg, rng)
+        self._obstacles = OracleObstacles(obstacles, cfg, rng)
+        self._fusion = OracleFusion(cfg)
+
+    def empty(self) -> TrackList:
+        return TrackList(t_s=0.0, source=self.mode, tracks=())
+
+    def update(self, sample: PerceptionSample) -> PerceptionReport:
+        if sample.true_pose_w is None:
+            raise ValueError("the oracle needs the true pose (PerceptionSample.true_pose_w)")
+        tracks = self._gates.update(sample.t_s, sample.true_pose_w, sample.odometry_w)
+        obstacles = self._obstacles.update(sample.t_s, sample.true_pose_w, sample.odometry_w)
+        return PerceptionReport(tracks=self._fusion.fuse(tracks, obstacles, sample.odometry_w))

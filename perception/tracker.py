@@ -32,8 +32,9 @@ from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from autoski.config import GateGeometryConfig, TrackerConfig
+from autoski.foundation.records import GateGeometryConfig
 from perception.camera import PinholeCamera
+from perception.config import TrackerConfig
 from perception.messages import (
     CameraPose,
     Detections,
@@ -42,7 +43,7 @@ from perception.messages import (
     GateExtent,
     GateTrack,
     Mat2,
-    PerceptionSource,
+    PerceptionMode,
     PoleSide,
     Pose2D,
     TrackList,
@@ -461,7 +462,7 @@ class GateTracker:
         out.extend(self._message(tr) for tr in kept)
         out.sort(key=lambda g: g.track_id)
         obstacles = self.obstacles.update(detections.obstacles, pose, detections.camera, t)
-        return TrackList(t_s=t, source=PerceptionSource.VISION, tracks=tuple(out), obstacles=obstacles)
+        return TrackList(t_s=t, source=PerceptionMode.VISION, tracks=tuple(out), obstacles=obstacles)
 
     def _merge_duplicates(self, tracks: list[_Track], out: list[GateTrack], moved: set[int]) -> list[_Track]:
         """Two tracks closer than ``min_separation_m`` are one gate: keep the confirmed / more often seen one.

@@ -1,7 +1,8 @@
 """planning layer of autoski (DESIGN.md section 2): gates and obstacles to a ruckig-smoothed curvature command.
 
-``Planner(config).step(PlannerInput) -> PlannerOutput`` is the layer's interface; the messages live in
-``planning.messages``.
+``Planner(planner=..., robot=..., ski=..., snow=..., max_edging_rad=..., dt_s=...).step(PlannerInput) ->
+PlannerOutput`` is the layer's interface; the messages live in ``planning.messages``, the layer's config
+sections in ``planning.config``.
 """
 
 from planning.messages import (

@@ -2,39 +2,38 @@
 
 DESIGN.md section 5: R >= the minimum carving radius and v^2 kappa bounded. The ski bound is Howe's radius,
 paper eq. (2), at the controller's maximum edging (capped by the edging the leg stroke reaches) and the
-nominal penetration depth d = ski load / snow stiffness (one ski carries half the robot's weight, 88 N):
-about 1/6.5 m. The stability bound is ``planner.max_lateral_accel_mps2`` / v^2. The bound in force is the
-smaller; the target handed to ruckig is clipped a little inside the bound taken at a slightly higher speed
-(``smoothing.speed_margin_mps``, ``smoothing.bound_shrink``), so that ruckig can brake the command when the
-speed grows and the bound shrinks.
+nominal penetration depth d = ski load / snow stiffness (one ski carries half the robot's weight, 88 N;
+capped like the simulator's, ``autoski.foundation.physics``): about 1/6.5 m. The stability bound is
+``planner.max_lateral_accel_mps2`` / v^2. The bound in force is the smaller; the target handed to ruckig is
+clipped a little inside the bound taken at a slightly higher speed (``smoothing.speed_margin_mps``,
+``smoothing.bound_shrink``), so that ruckig can brake the command when the speed grows and the bound shrinks.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from autoski.config import Config
-from autoski.skigeometry import min_carving_radius_m
+from autoski.foundation.physics import GRAVITY_MPS2, min_carving_radius_m, penetration_depth_m
+from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
+from planning.config import PlannerConfig
 from planning.messages import CommandLimits
 
-GRAVITY_MPS2 = 9.81
 
-
-def nominal_depth_m(config: Config) -> float:
+def nominal_depth_m(robot: RobotConfig, snow: SnowConfig) -> float:
     """Penetration depth of one ski under half the robot's weight (capped like the simulator's)."""
-    load_n = 0.5 * config.robot.mass_kg * GRAVITY_MPS2
-    return min(load_n / config.snow.stiffness_npm, config.snow.max_penetration_m)
+    load_n = 0.5 * robot.mass_kg * GRAVITY_MPS2
+    return penetration_depth_m(snow, load_n)
 
 
-def ski_kappa_max_1pm(config: Config) -> float:
-    """1 / Howe's radius at the maximum edging: the tightest curvature the ski carves."""
-    edging = min(math.radians(config.controller.max_edging_deg), config.robot.max_edging_rad)
-    return 1.0 / min_carving_radius_m(config.ski, edging, nominal_depth_m(config))
+def ski_kappa_max_1pm(*, robot: RobotConfig, ski: SkiConfig, snow: SnowConfig, max_edging_rad: float) -> float:
+    """1 / Howe's radius at the maximum edging: the tightest curvature the ski carves. ``max_edging_rad`` is the
+    controller's maximum edging; the edging the leg stroke reaches caps it."""
+    edging = min(max_edging_rad, robot.max_edging_rad)
+    return 1.0 / min_carving_radius_m(ski, edging, nominal_depth_m(robot, snow))
 
 
 @dataclass(frozen=True)
@@ -50,11 +49,14 @@ class CurvatureBounds:
     jerk_max_1pmps3: float
 
     @staticmethod
-    def from_config(config: Config) -> CurvatureBounds:
-        sm = config.planner.smoothing
-        return CurvatureBounds(ski_kappa_max_1pm(config), config.planner.max_lateral_accel_mps2,
-                               sm.speed_margin_mps, sm.bound_shrink, sm.max_rate_1pmps, sm.max_accel_1pmps2,
-                               sm.max_jerk_1pmps3)
+    def from_config(planner: PlannerConfig, *, robot: RobotConfig, ski: SkiConfig, snow: SnowConfig,
+                    max_edging_rad: float) -> CurvatureBounds:
+        """The bounds of ``planner`` (and its smoothing) for this robot, ski and snow; ``max_edging_rad``: the
+        controller's maximum edging."""
+        sm = planner.smoothing
+        return CurvatureBounds(ski_kappa_max_1pm(robot=robot, ski=ski, snow=snow, max_edging_rad=max_edging_rad),
+                               planner.max_lateral_accel_mps2, sm.speed_margin_mps, sm.bound_shrink,
+                               sm.max_rate_1pmps, sm.max_accel_1pmps2, sm.max_jerk_1pmps3)
 
     def kappa_max_1pm(self, speed_mps: float) -> float:
         """min(ski bound, a_lat / v^2)."""

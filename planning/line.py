@@ -47,9 +47,9 @@ from itertools import product
 import numpy as np
 import numpy.typing as npt
 
-from autoski.config import PlannerConfig
 from perception.messages import PoleSide
 from planning.boxqp import BoxQP, QPStatus
+from planning.config import PlannerConfig
 from planning.passages import PassageWindow
 
 FloatArray = npt.NDArray[np.float64]

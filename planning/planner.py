@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import math
 
-from autoski.config import Config
+from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
 from perception.messages import Pose2D
+from planning.config import PlannerConfig
 from planning.limits import CurvatureBounds
 from planning.line import KeepOut, LineSettings, LineStart, LineStatus, PlannedLine, plan_line
 from planning.memory import CourseMemory, Disc
@@ -44,24 +45,22 @@ from planning.tracking import CurvatureResponse, PathTracker
 LIMIT_TOLERANCE = 1e-9
 
 
-def robot_half_width_m(config: Config) -> float:
-    """Half the skis' footprint width: (leg spacing + ski waist) / 2."""
-    return 0.5 * (config.robot.leg_spacing_m + config.ski.waist_width_m)
-
-
 class Planner:
-    """``Planner(config)``; ``reset()``; ``step(PlannerInput) -> PlannerOutput`` once per control period.
+    """``Planner(planner=..., robot=..., ski=..., snow=..., max_edging_rad=..., dt_s=...)``; ``reset()``;
+    ``step(PlannerInput) -> PlannerOutput`` once per control period.
 
-    ``dt_s`` is the control period (default 1 / ``sim.control_hz``); ruckig is built for it.
+    ``planner`` is the planner's section; the robot, its skis, the snow and ``max_edging_rad`` (the
+    controller's maximum edging) give the ski's curvature bound, the robot on its skis the footprint the
+    keep-out discs are grown by. ``dt_s`` is the control period; ruckig is built for it.
     """
 
-    def __init__(self, config: Config, dt_s: float | None = None) -> None:
-        self._config = config
-        pc = config.planner
+    def __init__(self, *, planner: PlannerConfig, robot: RobotConfig, ski: SkiConfig, snow: SnowConfig,
+                 max_edging_rad: float, dt_s: float) -> None:
+        pc = planner
         self._pc = pc
-        self._dt_s = dt_s if dt_s is not None else 1.0 / config.sim.control_hz
-        self._bounds = CurvatureBounds.from_config(config)
-        self._half_width_m = robot_half_width_m(config)
+        self._dt_s = dt_s
+        self._bounds = CurvatureBounds.from_config(pc, robot=robot, ski=ski, snow=snow, max_edging_rad=max_edging_rad)
+        self._half_width_m = robot.footprint_half_width_m(ski)
         self._grow_m = self._half_width_m + pc.obstacle_margin_m
         self._settings = LineSettings.from_config(pc)
         self._memory = CourseMemory(pc.gate_memory_s, pc.duplicate_gate_m)
@@ -70,10 +69,6 @@ class Planner:
         self._smoother = CurvatureSmoother(self._dt_s, self._bounds.rate_max_1pmps, self._bounds.accel_max_1pmps2,
                                            self._bounds.jerk_max_1pmps3)
         self.reset()
-
-    @property
-    def config(self) -> Config:
-        return self._config
 
     @property
     def plan(self) -> PlannedLine | None:

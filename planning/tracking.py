@@ -25,8 +25,8 @@ from collections import deque
 from collections.abc import Sequence
 from functools import lru_cache
 
-from autoski.config import PathTrackingConfig
 from perception.messages import Pose2D
+from planning.config import PathTrackingConfig
 from planning.line import PlannedLine
 
 PREDICTION_STEP_S = 0.05  # integration step of the pose prediction (the dead time's commands are sampled)

@@ -21,7 +21,7 @@ from typing import Literal
 
 import numpy as np
 
-from autoski.config import SEED_MAX, ConfigError, fld, from_mapping, read_yaml, to_mapping, write_yaml
+from autoski.foundation.schema import SEED_MAX, ConfigError, fld, from_mapping, read_yaml, to_mapping, write_yaml
 from sim.terrain import SlopeSpec, Terrain
 
 COURSE_VERSION = 1

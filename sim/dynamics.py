@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config
+from autoski.foundation.records import CameraConfig, RobotConfig, SkiConfig
 from sim.bullet import pb
+from sim.config import SimConfig
 from sim.messages import JointCommand
 from sim.robot_model import (
     ACTUATED,
@@ -69,18 +70,17 @@ def quat_to_matrix(q: Sequence[float]) -> NDArray[np.float64]:
 class RobotDynamics:
     """pybullet multibody of the robot on a local snow plane; ``step`` advances physics steps."""
 
-    def __init__(self, config: Config) -> None:
-        self.config = config
-        robot = config.robot
-        self.geometry = RobotGeometry.of(robot, config.camera.mount_above_trunk_m)
-        self.dt_s = 1.0 / config.sim.physics_hz
+    def __init__(self, *, sim: SimConfig, robot: RobotConfig, ski: SkiConfig, camera: CameraConfig) -> None:
+        self.robot = robot
+        self.geometry = RobotGeometry.of(robot, camera.mount_above_trunk_m)
+        self.dt_s = 1.0 / sim.physics_hz
         self._tmp = tempfile.TemporaryDirectory(prefix="autoski-urdf-")
         urdf_path = Path(self._tmp.name) / "autoski.urdf"
-        urdf_path.write_text(robot_urdf(robot, config.ski), encoding="utf-8")
+        urdf_path.write_text(robot_urdf(robot, ski), encoding="utf-8")
         self.cid = pb.connect(pb.DIRECT)
         cid = self.cid
         pb.setTimeStep(self.dt_s, physicsClientId=cid)
-        pb.setPhysicsEngineParameter(numSolverIterations=config.sim.solver_iterations,
+        pb.setPhysicsEngineParameter(numSolverIterations=sim.solver_iterations,
                                      deterministicOverlappingPairs=1, physicsClientId=cid)
         plane_shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
         self.plane = pb.createMultiBody(0.0, plane_shape, physicsClientId=cid)
@@ -93,9 +93,9 @@ class RobotDynamics:
         if names != LINK_NAMES:
             raise RuntimeError(f"URDF link order {names} differs from {LINK_NAMES}")
         for link in (JOINT_SKI_LEFT, JOINT_SKI_RIGHT):
-            pb.changeDynamics(self.body, link, lateralFriction=config.sim.contact_friction, restitution=0.0,
-                              contactStiffness=config.sim.contact_stiffness_npm,
-                              contactDamping=config.sim.contact_damping_nspm, physicsClientId=cid)
+            pb.changeDynamics(self.body, link, lateralFriction=sim.contact_friction, restitution=0.0,
+                              contactStiffness=sim.contact_stiffness_npm,
+                              contactDamping=sim.contact_damping_nspm, physicsClientId=cid)
         for j in ALL_LINKS:
             pb.setJointMotorControl2(self.body, j, pb.VELOCITY_CONTROL, force=0.0, physicsClientId=cid)
         self.masses = [float(pb.getDynamicsInfo(self.body, link, physicsClientId=cid)[0])
@@ -115,7 +115,7 @@ class RobotDynamics:
     # ---- actuation ----------------------------------------------------------------------
     def apply_targets(self, targets: JointCommand) -> JointCommand:
         """Servo the legs and the trunk to the targets, clipped to the joint ranges; returns the clipped targets."""
-        r = self.config.robot
+        r = self.robot
         cid = self.cid
         stroke = r.leg_stroke_m
         lim = math.radians(r.trunk_range_deg)
@@ -135,7 +135,7 @@ class RobotDynamics:
     def set_pose(self, command: JointCommand) -> None:
         """Place the robot at rest with these joint values, both skis on the snow, the mid-ski point at 0."""
         cid = self.cid
-        r = self.config.robot
+        r = self.robot
         for joint, value in ((JOINT_LEG_LEFT, command.leg_left_m), (JOINT_LEG_RIGHT, command.leg_right_m),
                              (JOINT_TRUNK, command.trunk_rad)):
             pb.resetJointState(self.body, joint, value, 0.0, physicsClientId=cid)

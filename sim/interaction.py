@@ -4,9 +4,10 @@ skier's motion on the terrain and the effective gravity the robot feels.
 Per physics step, given the measured edging theta, the two ski normal loads F_l, F_r and their
 lateral positions y_l, y_r in the skier frame S:
 
-- penetration depth of each ski d_i = min(F_i / k_snow, d_max) (linear snow stiffness);
+- penetration depth of each ski d_i = min(F_i / k_snow, d_max) (linear snow stiffness,
+  ``autoski.foundation.physics.penetration_depth_m``);
 - each ski's carving curvature from Howe's radius, eq. (2), with the 0-5 deg inverse region
-  (``autoski.skigeometry``);
+  (``autoski.foundation.physics``);
 - the turn centre acts at the force-weighted point between the skis,
   y_w = (F_l y_l + F_r y_r) / (F_l + F_r), with the force-weighted curvature there; the curvature of
   the mid-ski point (the origin of S) and of every body at lateral offset y_i follow from the
@@ -32,11 +33,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autoski.config import AirConfig, SkiConfig, SnowConfig
-from autoski.skigeometry import carving_curvature
+from autoski.foundation.physics import GRAVITY_MPS2, carving_curvature, penetration_depth_m
+from autoski.foundation.records import AirConfig, SkiConfig, SnowConfig
 from sim.terrain import LocalFrame
-
-G = 9.81
 
 
 @dataclass(frozen=True)
@@ -107,8 +106,8 @@ def turn_curvature(params: InteractionParams, contact: SkiContact) -> Turn:
     snow = params.snow
     fl = max(contact.f_left_n, 0.0)
     fr = max(contact.f_right_n, 0.0)
-    dl = min(fl / snow.stiffness_npm, snow.max_penetration_m)
-    dr = min(fr / snow.stiffness_npm, snow.max_penetration_m)
+    dl = penetration_depth_m(snow, fl)
+    dr = penetration_depth_m(snow, fr)
     kl = carving_curvature(params.ski, contact.edging_rad, dl)
     kr = carving_curvature(params.ski, contact.edging_rad, dr)
     total = fl + fr
@@ -133,9 +132,9 @@ def advance_steps(state: SkierState, turn: Turn, frame: LocalFrame, params: Inte
     the last state and output, and every step's effective gravity (in S)."""
     m = params.mass_kg
     t, lat, n = frame.tangent, frame.lateral, frame.normal
-    g_t = -G * t[2]
-    g_y = -G * lat[2]
-    g_n = -G * n[2]
+    g_t = -GRAVITY_MPS2 * t[2]
+    g_y = -GRAVITY_MPS2 * lat[2]
+    g_n = -GRAVITY_MPS2 * n[2]
     k_n = frame.normal_curvature_1pm
     edge_grip = params.snow.edge_grip
     mu_k = params.snow.friction_coefficient

@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autoski.config import RobotConfig, SkiConfig, box_inertia_kgm2
+from autoski.foundation.physics import box_inertia_kgm2
+from autoski.foundation.records import RobotConfig, SkiConfig
 
 LINK_NAMES = ("trunk", "leg_left", "ski_left", "leg_right", "ski_right")  # pybullet link indices 0..4
 JOINT_TRUNK, JOINT_LEG_LEFT, JOINT_SKI_LEFT, JOINT_LEG_RIGHT, JOINT_SKI_RIGHT = range(5)

@@ -1,7 +1,8 @@
 """The world scene and the trunk camera (DESIGN.md section 4, "World scene and camera"; paper 2.3).
 
 A second pybullet client (DIRECT, TinyRenderer) holds what the camera sees: the terrain mesh (the
-physics grid itself, cut into tiles), the gates (two poles 1.8 m high and 4 cm thick, each with a
+physics grid itself, cut into tiles), the gates as ``GateGeometryConfig`` (``perception.gate``, the gate the
+detector looks for) describes them (by default two poles 1.8 m high and 4 cm thick, each with a
 0.5 m x 0.75 m panel whose bottom edge is 1.0 m above the snow, hanging toward the other pole),
 obstacles (rocks and trees), optional red/blue skier-like distractors, and a visual copy of the
 robot posed from the dynamics. ``render`` draws the 320x240 view of the camera on top of the
@@ -28,18 +29,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config
+from autoski.foundation.records import CameraConfig, GateGeometryConfig, RobotConfig, SkiConfig
 from sim.bullet import pb
+from sim.config import SimConfig
 from sim.course import Course
 from sim.robot_model import LINK_NAMES, RobotGeometry, robot_urdf
 from sim.terrain import Terrain
-
-POLE_HEIGHT_M = 1.8
-POLE_RADIUS_M = 0.02
-PANEL_WIDTH_M = 0.5
-PANEL_HEIGHT_M = 0.75
-PANEL_BOTTOM_M = 1.0
-PANEL_THICKNESS_M = 0.01
 
 GATE_RGBA = {"red": (0.85, 0.10, 0.10, 1.0), "blue": (0.10, 0.20, 0.85, 1.0)}
 SNOW_RGBA = (0.93, 0.95, 1.0, 1.0)
@@ -127,16 +122,19 @@ def gate_pole_bases(course: Course, terrain: Terrain) -> NDArray[np.float64]:
 class Scene:
     """The render client: terrain tiles, gates, obstacles, distractors and the robot's visual copy."""
 
-    def __init__(self, config: Config, course: Course, terrain: Terrain, rng: np.random.Generator) -> None:
-        self.config = config
+    def __init__(self, course: Course, terrain: Terrain, rng: np.random.Generator, *, sim: SimConfig,
+                 robot: RobotConfig, ski: SkiConfig, camera: CameraConfig, gate: GateGeometryConfig) -> None:
+        self.sim = sim
+        self.camera = camera
+        self.gate = gate
         self.course = course
         self.terrain = terrain
-        cam = config.camera
+        cam = camera
         self.cid = pb.connect(pb.DIRECT)
         cid = self.cid
         self.labels: dict[int, Label] = {}
         # terrain tiles, one body per level of detail (every 1st, 2nd, 4th grid node), all hidden until culled
-        levels = [terrain.mesh_tiles(config.sim.render_tile_m, stride) for stride in LOD_STRIDES]
+        levels = [terrain.mesh_tiles(sim.render_tile_m, stride) for stride in LOD_STRIDES]
         self.tiles: list[tuple[tuple[int, ...], tuple[float, float, float, float]]] = []
         for same_tile in zip(*levels):
             bodies = []
@@ -150,22 +148,23 @@ class Scene:
         self._tile_level = [-1] * len(self.tiles)  # drawn level of detail per tile, -1: hidden
         # gates
         self.pole_bases = gate_pole_bases(course, terrain)
-        pole_vs = {c: pb.createVisualShape(pb.GEOM_CYLINDER, radius=POLE_RADIUS_M, length=POLE_HEIGHT_M,
+        pole_vs = {c: pb.createVisualShape(pb.GEOM_CYLINDER, radius=gate.pole_radius_m, length=gate.pole_height_m,
                                            rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
                    for c, rgba in GATE_RGBA.items()}
-        panel_vs = {c: pb.createVisualShape(pb.GEOM_BOX, halfExtents=[PANEL_THICKNESS_M / 2, PANEL_WIDTH_M / 2,
-                                                                       PANEL_HEIGHT_M / 2],
+        panel_vs = {c: pb.createVisualShape(pb.GEOM_BOX, halfExtents=[gate.panel_thickness_m / 2,
+                                                                       gate.panel_width_m / 2,
+                                                                       gate.panel_height_m / 2],
                                             rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
                     for c, rgba in GATE_RGBA.items()}
         for i, g in enumerate(course.gates):
             for k in range(2):
                 base = self.pole_bases[i, k]
                 pole = pb.createMultiBody(0.0, -1, pole_vs[g.color],
-                                          [base[0], base[1], base[2] + POLE_HEIGHT_M / 2], physicsClientId=cid)
+                                          [base[0], base[1], base[2] + gate.pole_height_m / 2], physicsClientId=cid)
                 self.labels[pole] = Label(LabelKind.POLE, i, k)
                 inward = -1.0 if k == 0 else 1.0  # left pole's panel hangs toward -y
-                py = base[1] + inward * (POLE_RADIUS_M + PANEL_WIDTH_M / 2)
-                pz = float(terrain.height(base[0], py)) + PANEL_BOTTOM_M + PANEL_HEIGHT_M / 2
+                py = base[1] + inward * (gate.pole_radius_m + gate.panel_width_m / 2)
+                pz = float(terrain.height(base[0], py)) + gate.panel_bottom_m + gate.panel_height_m / 2
                 panel = pb.createMultiBody(0.0, -1, panel_vs[g.color], [base[0], py, pz], physicsClientId=cid)
                 self.labels[panel] = Label(LabelKind.PANEL, i, k)
         # obstacles
@@ -183,8 +182,8 @@ class Scene:
             body = pb.createMultiBody(0.0, -1, vs, [o.x_m, o.y_m, z - 0.05], physicsClientId=cid)
             self.labels[body] = Label(LabelKind.OBSTACLE, i)
         # distractors: skier-like figures beside the course, red or blue jackets
-        self.distractor_positions = np.zeros((config.sim.distractors, 3))
-        for i in range(config.sim.distractors):
+        self.distractor_positions = np.zeros((sim.distractors, 3))
+        for i in range(sim.distractors):
             x = float(rng.uniform(course.start.x_m + 10.0, course.finish_x_m))
             side = 1.0 if rng.random() < 0.5 else -1.0
             y = side * float(rng.uniform(5.0, course.slope.width_m / 2.0 - 2.0))
@@ -202,13 +201,13 @@ class Scene:
         # the robot's visual copy
         self._tmp = tempfile.TemporaryDirectory(prefix="autoski-scene-")
         path = Path(self._tmp.name) / "robot.urdf"
-        path.write_text(robot_urdf(config.robot, config.ski), encoding="utf-8")
+        path.write_text(robot_urdf(robot, ski), encoding="utf-8")
         self.robot = pb.loadURDF(str(path), [course.start.x_m, course.start.y_m, 0.0], physicsClientId=cid)
         self.labels[self.robot] = Label(LabelKind.ROBOT, -1)
         self.projection = pb.computeProjectionMatrixFOV(math.degrees(cam.vfov_rad), cam.width_px / cam.height_px,
                                                         cam.near_m, cam.far_m, physicsClientId=cid)
         self._cam_rot_trunk = camera_in_trunk(math.radians(cam.pitch_down_deg))
-        self._camera_offset = RobotGeometry.of(config.robot, cam.mount_above_trunk_m).camera_in_trunk
+        self._camera_offset = RobotGeometry.of(robot, cam.mount_above_trunk_m).camera_in_trunk
 
     def close(self) -> None:
         if pb.isConnected(self.cid):
@@ -233,14 +232,14 @@ class Scene:
                           rotation_w=trunk_rotation_w @ self._cam_rot_trunk)
 
     def _cull(self, pose: CameraPose) -> None:
-        cam = self.config.camera
+        cam = self.camera
         eye = pose.position_w
         fwd = pose.rotation_w[:, 2]
         heading = math.atan2(fwd[1], fwd[0])
         # the rolled camera sees at most its diagonal half-angle sideways
         diag = math.atan(math.hypot(cam.width_px, cam.height_px) / 2.0 / cam.fx_px)
         half = diag + math.radians(5.0)
-        lod_m = self.config.sim.render_lod_m
+        lod_m = self.sim.render_lod_m
         for k, (bodies, (x0, x1, y0, y1)) in enumerate(self.tiles):
             cx = min(max(eye[0], x0), x1)
             cy = min(max(eye[1], y0), y1)
@@ -280,7 +279,7 @@ class Scene:
         return list(self._tile_level)
 
     def render(self, pose: CameraPose) -> Image:
-        cam = self.config.camera
+        cam = self.camera
         self._cull(pose)
         eye = pose.position_w
         fwd = pose.rotation_w[:, 2]
@@ -303,7 +302,7 @@ class Scene:
 
     def project(self, pose: CameraPose, points_w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Pixels (u, v) of world points through the same pinhole as ``render``; and whether in front."""
-        cam = self.config.camera
+        cam = self.camera
         rel = (np.asarray(points_w, dtype=float) - pose.position_w) @ pose.rotation_w
         z = rel[..., 2]
         front = z > cam.near_m

@@ -1,4 +1,4 @@
-"""The simulator API: ``reset(course, config, seed)`` and ``step(command)`` (Gymnasium-style contract).
+"""The simulator API: ``reset(course, setup, seed)`` and ``step(command)`` (Gymnasium-style contract).
 
 One control period per ``step``: the joint command is applied, the interaction model (paper 2.2)
 advances the skier frame on the terrain for ``physics_hz / control_hz`` physics steps, pybullet
@@ -9,7 +9,8 @@ is due) and the truth (pose, loads, true ZMP, gates, collisions, falls), with th
 This mirrors the paper's Simulink loop (Fig. 5): "data of real turn radius are fed to the model of
 interaction, where velocity and vector of gravity are calculated and returned to the skier".
 Every random draw comes from one ``numpy.random.Generator`` seeded in ``reset``: the same course,
-config and seed give the same episode in any process.
+setup and seed give the same episode in any process. ``setup`` (``sim.config.SimulatorSetup``) holds the
+sections the simulator reads; the application builds it from its config.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config
+from autoski.foundation.physics import GRAVITY_MPS2
+from sim.config import SimulatorSetup
 from sim.course import Course
 from sim.dynamics import RobotDynamics, RobotState, quat_to_matrix
 from sim.interaction import InteractionParams, SkiContact, SkierState, advance_steps, turn_curvature
@@ -37,7 +39,6 @@ from sim.robot_model import JOINT_TRUNK
 from sim.scene import CameraPose, Scene, rotation_to_quaternion
 from sim.terrain import LocalFrame, Terrain
 
-G = 9.81
 UNLOADED_FRACTION = 0.02
 UNLOADED_TIME_S = 0.3
 MAX_ROLL_RAD = math.radians(70.0)
@@ -51,7 +52,7 @@ class _Episode:
     """Mutable episode state (one per reset)."""
 
     course: Course
-    config: Config
+    setup: SimulatorSetup
     rng: np.random.Generator
     terrain: Terrain
     dynamics: RobotDynamics
@@ -77,7 +78,7 @@ class _Episode:
     last_skidding: bool = False
     last_lateral_accel: float = 0.0
     last_heading_rate: float = 0.0
-    last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -G)
+    last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY_MPS2)
     # per-episode constants of the event checks and the sensors
     dt_s: float = 0.01
     camera_every: int = 10
@@ -115,31 +116,33 @@ class Simulator:
         self._ep: _Episode | None = None
 
     # ---- lifecycle ----------------------------------------------------------------------
-    def reset(self, course: Course, config: Config, seed: int, render: bool = True) -> StepResult:
+    def reset(self, course: Course, setup: SimulatorSetup, seed: int, render: bool = True) -> StepResult:
         """Start an episode at the course's start; returns the first observation and truth."""
         self.close()
         rng = np.random.default_rng(seed)
-        terrain = course.terrain(config.sim.terrain_cell_m)
-        dynamics = RobotDynamics(config)
-        scene = Scene(config, course, terrain, np.random.default_rng([seed, 1])) if render else None
+        terrain = course.terrain(setup.sim.terrain_cell_m)
+        dynamics = RobotDynamics(sim=setup.sim, robot=setup.robot, ski=setup.ski, camera=setup.camera)
+        scene = (Scene(course, terrain, np.random.default_rng([seed, 1]), sim=setup.sim, robot=setup.robot,
+                       ski=setup.ski, camera=setup.camera, gate=setup.gate) if render else None)
         st = course.start
         skier = SkierState(x_m=st.x_m, y_m=st.y_m, heading_rad=math.radians(st.heading_deg), speed_mps=st.speed_mps)
         frame = terrain.local_frame(skier.x_m, skier.y_m, skier.heading_rad)
-        params = InteractionParams(mass_kg=dynamics.total_mass_kg, ski=config.ski, snow=config.snow, air=config.air)
-        ep = _Episode(course=course, config=config, rng=rng, terrain=terrain, dynamics=dynamics, scene=scene,
+        params = InteractionParams(mass_kg=dynamics.total_mass_kg, ski=setup.ski, snow=setup.snow, air=setup.air)
+        ep = _Episode(course=course, setup=setup, rng=rng, terrain=terrain, dynamics=dynamics, scene=scene,
                       skier=skier, frame=frame, params=params,
                       in_collision=tuple(False for _ in course.obstacles),
-                      dt_s=1.0 / config.sim.control_hz, camera_every=config.sim.control_hz // config.camera.hz,
-                      footprint_half_length_m=config.ski.length_m / 2.0,
-                      footprint_half_width_m=(config.robot.leg_spacing_m + config.ski.waist_width_m) / 2.0,
-                      unloaded_n=UNLOADED_FRACTION * dynamics.total_mass_kg * G,
+                      dt_s=1.0 / setup.sim.control_hz, camera_every=setup.sim.control_hz // setup.camera.hz,
+                      footprint_half_length_m=setup.ski.length_m / 2.0,
+                      footprint_half_width_m=setup.robot.footprint_half_width_m(setup.ski),
+                      unloaded_n=UNLOADED_FRACTION * dynamics.total_mass_kg * GRAVITY_MPS2,
                       slope_limit_m=course.slope.width_m / 2.0 - 0.5)
         self._ep = ep
         # settle on the snow under the start's static gravity before the clock starts
         dynamics.set_pose(JointCommand(0.0, 0.0, 0.0))
-        g_static = (-G * frame.tangent[2], -G * frame.lateral[2], -G * frame.normal[2])
+        g_static = (-GRAVITY_MPS2 * frame.tangent[2], -GRAVITY_MPS2 * frame.lateral[2],
+                    -GRAVITY_MPS2 * frame.normal[2])
         # the start is at speed: hold the skis with the snow's friction while settling
-        for _ in range(int(SETTLE_S * config.sim.physics_hz)):
+        for _ in range(int(SETTLE_S * setup.sim.physics_hz)):
             dynamics.step([(0.0, g_static[1], g_static[2])])
         dynamics.recenter()
         ep.last_effective_gravity = g_static
@@ -188,7 +191,7 @@ class Simulator:
                              y_left_m=state.y_left_m, y_right_m=state.y_right_m)
         turn = turn_curvature(ep.params, contact)
         prev_x, prev_y = ep.skier.x_m, ep.skier.y_m
-        skier, out, gravities = advance_steps(ep.skier, turn, ep.frame, ep.params, dyn.dt_s, ep.config.sim.substeps)
+        skier, out, gravities = advance_steps(ep.skier, turn, ep.frame, ep.params, dyn.dt_s, ep.setup.sim.substeps)
         # per-body radial acceleration beyond the frame's own (eq. 4), as a fictitious force along -y;
         # applied to the base and the trunk: the legs and skis sit symmetrically about the mid-ski
         # point, so their first-order contributions cancel
@@ -217,7 +220,7 @@ class Simulator:
     # ---- events -------------------------------------------------------------------------
     def _update_events(self, prev_x: float, prev_y: float, state: RobotState) -> None:
         ep = self._episode
-        cfg = ep.config
+        cfg = ep.setup
         sk = ep.skier
         gates = ep.course.gates
         while ep.next_gate < len(gates) and sk.x_m >= gates[ep.next_gate].x_m > prev_x - 1e-9:
@@ -303,7 +306,7 @@ class Simulator:
         origin, rot = self.skier_pose_w()
         pos_s = rot.T @ (pose.position_w - origin)
         rot_s = rot.T @ pose.rotation_w
-        frame = CameraFrame(t_s=ep.tick / ep.config.sim.control_hz, index=ep.frame_index, rgb=image.rgb,
+        frame = CameraFrame(t_s=ep.tick / ep.setup.sim.control_hz, index=ep.frame_index, rgb=image.rgb,
                             depth_m=image.depth_m, segmentation=image.segmentation, position_w=pose.position_w,
                             rotation_w=pose.rotation_w, position_s=pos_s, rotation_s=rot_s)
         ep.frame_index += 1
@@ -311,9 +314,9 @@ class Simulator:
 
     def _result(self, state: RobotState, render_frame: bool) -> StepResult:
         ep = self._episode
-        sens = ep.config.sim.sensors
+        sens = ep.setup.sim.sensors
         dt = ep.dt_s
-        t = ep.tick / ep.config.sim.control_hz
+        t = ep.tick / ep.setup.sim.control_hz
         sk = ep.skier
         fr = ep.frame
         # one draw per tick for every sensor (fixed order: the seed reproduces the episode)

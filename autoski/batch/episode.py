@@ -86,7 +86,7 @@ def content_hash(obj: Any) -> str:
 def episode_seed(run_seed: int, course_key: str, variant_name: str) -> int:
     """The episode's seed from the config's ``run.seed``, the course (``seed:N`` or the course hash) and
     the variant: the same triple gives the same seed in any process, on any machine. It lies in
-    [0, SEED_MAX - 1], inside the one seed range (``autoski.config.check_seed``)."""
+    [0, SEED_MAX - 1], inside the one seed range (``autoski.foundation.schema.check_seed``)."""
     digest = hashlib.sha256(f"autoski-batch|{run_seed}|{course_key}|{variant_name}".encode()).digest()
     return int.from_bytes(digest[:8], "big") % SEED_MAX
 
@@ -118,7 +118,6 @@ class EpisodeTask:
     seed: int
     course: dict[str, Any]  # to_mapping(Course)
     config: dict[str, Any]  # to_mapping(Config), run.seed = seed
-    render: bool
     run_dir: str | None = None  # write a run directory here if the episode fails
 
     @property
@@ -190,22 +189,19 @@ def execute(fn: EpisodeFn, task: EpisodeTask) -> EpisodeOutcome:
 def run_autonomy_episode(task: EpisodeTask) -> EpisodeOutcome:
     """The default episode function: the closed-loop ``Autonomy`` driver on the task's course and config;
     a failed episode's run directory is written to ``task.run_dir`` when it is set."""
-    from autoski.autonomy import Autonomy
     from autoski.config import Config, from_mapping
-    from autoski.runner import run_episode
+    from autoski.episode import run_autonomy
     from sim.course import Course
 
     course = from_mapping(Course, task.course, f"course {task.course_key}")
     config = from_mapping(Config, task.config, f"variant {task.variant_name}")
-    autonomy = Autonomy()
-    result = run_episode(course, config, task.seed, autonomy, render=task.render)
+    result, passage = run_autonomy(course, config, task.seed)
     outcome = EpisodeOutcome(status=result.status.value, metrics=result.metrics, error=result.error,
                              failure="", wall_time_s=float(result.metrics.get("wall_time_s") or 0.0))
     if task.run_dir is not None and is_failure(result.metrics):
         from autoski.rundir import prepare_out_dir, write_run
 
         out = Path(task.run_dir)
-        passage = [autonomy.passage_points[k] for k in sorted(autonomy.passage_points)]
         label = f"batch {task.variant_name}, seed {task.seed}"
         try:
             prepare_out_dir(out, force=True)

@@ -104,7 +104,7 @@ def build_plan(name: str, courses: list[CourseEntry], matrix: Matrix, runs_dir: 
             tasks.append(EpisodeTask(
                 course_key=c.key, course_name=c.course.name, course_hash=c.hash, course_seed=c.generator_seed,
                 variant_name=v.name, variant_overrides=v.overrides_dict(), config_hash=hashes[v.name], seed=seed,
-                course=c.mapping, config=to_mapping(config), render=config.perception.mode == "vision",
+                course=c.mapping, config=to_mapping(config),
                 run_dir=str(run_dir) if run_dir is not None else None))
     identity = sorted([t.course_hash, t.variant_name, t.config_hash, t.seed] for t in tasks)
     spec = {"version": PLAN_VERSION, "courses": [{"key": c.key, "name": c.course.name, "hash": c.hash}

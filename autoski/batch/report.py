@@ -5,7 +5,7 @@ Plots: mean gate pass rate by variant (with bootstrap 95 % intervals), the distr
 stability index by variant, the finish times by variant. Failures (not finished, a gate missed, an
 obstacle hit) link to their run directories when the batch was run with ``--runs-dir``. Statuses are
 counted apart (``off_course`` is not ``fell``; ``episode.counted_status``). Every file is written through
-``autoski.config.atomic_output`` (never half-written under its final name).
+``autoski.foundation.schema.atomic_output`` (never half-written under its final name).
 
 The Parquet export has a fixed schema: each column's Arrow type follows from its declared SQL type in the
 store (``INTEGER`` int64, ``REAL`` float64, ``TEXT`` string; the column ``batch`` first), never from the

@@ -83,8 +83,8 @@ def test_hook_sends_every_kth_tick_and_a_final_packet() -> None:
     port = rx.getsockname()[1]
     hook = TelemetryHook(("127.0.0.1", port), every=3)
     for k in range(7):  # ticks 0, 3, 6 are sent
-        hook(_result(k), None)
-    hook.finish(_result(7, "finished"))
+        hook.on_tick(_result(k), None)
+    hook.on_end(_result(7, "finished"))
     got = [TelemetryPacket.decode(rx.recv(1024)) for _ in range(4)]
     hook.close()
     rx.close()
@@ -101,8 +101,8 @@ def test_final_packet_is_sent_even_off_the_tick_schedule() -> None:
     rx = _receiver()
     hook = TelemetryHook(("127.0.0.1", rx.getsockname()[1]), every=100)
     for k in range(5):
-        hook(_result(k), None)  # only tick 0 is due
-    hook.finish(_result(5, "fell"))
+        hook.on_tick(_result(k), None)  # only tick 0 is due
+    hook.on_end(_result(5, "fell"))
     got = _drain(rx)
     hook.close()
     rx.close()
@@ -122,7 +122,7 @@ def test_ipv6_loopback() -> None:
     address = parse_address(f"[::1]:{port}")
     assert address == ("::1", port)
     hook = TelemetryHook(address, every=1)
-    hook.finish(_result(2, "finished"))
+    hook.on_end(_result(2, "finished"))
     got = TelemetryPacket.decode(rx.recv(1024))
     hook.close()
     rx.close()
@@ -136,8 +136,8 @@ def test_send_to_a_closed_loopback_port_does_not_raise() -> None:
     probe.close()  # nothing listens there now
     hook = TelemetryHook(("127.0.0.1", port), every=1)
     for k in range(5):
-        hook(_result(k), None)
-    hook.finish(_result(5, "finished"))
+        hook.on_tick(_result(k), None)
+    hook.on_end(_result(5, "finished"))
     hook.close()
     summary = hook.summary()
     assert summary["packets_sent"] + summary["send_errors"] == 6  # type: ignore[operator]
@@ -162,8 +162,8 @@ def test_send_errors_are_counted_and_the_first_is_kept() -> None:
     hook.sender.sock.close()  # type: ignore[union-attr]
     hook.sender.sock = _FailingSocket()  # type: ignore[assignment]
     for k in range(3):
-        hook(_result(k), None)  # never raises
-    hook.finish(_result(3, "finished"))
+        hook.on_tick(_result(k), None)  # never raises
+    hook.on_end(_result(3, "finished"))
     hook.close()
     assert hook.summary() == {"address": "127.0.0.1:9", "packets_sent": 0, "send_errors": 4,
                               "first_error": "Network is unreachable"}
@@ -176,7 +176,7 @@ def test_a_name_that_resolves_to_no_target_is_an_error_not_a_crash() -> None:
     with pytest.raises(ValueError):
         parse_address("0:9000", allow_remote=True)
     hook = TelemetryHook(("0", 9000), every=1)
-    hook.finish(_result(1, "finished"))
+    hook.on_end(_result(1, "finished"))
     hook.close()
     summary = hook.summary()
     assert summary["packets_sent"] == 0 and summary["send_errors"] == 1

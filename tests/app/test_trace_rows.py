@@ -25,7 +25,7 @@ def test_trace_row_equals_the_dataclass_constructor() -> None:
 
 def test_runner_row_fills_every_column() -> None:
     sim = Simulator()
-    res = sim.reset(generate_course(1), Config(), seed=0, render=False)
+    res = sim.reset(generate_course(1), Config().simulator_setup, seed=0, render=False)
     res = sim.step(JointCommand(0.0, 0.0, 0.0))
     sim.close()
     cmd = JointCommand(-0.01, 0.01, 0.02)

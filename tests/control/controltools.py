@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config, RobotConfig, SkiConfig, box_inertia_kgm2, replace_path
-from autoski.skigeometry import carving_curvature
-from control.controller import StabilityController
+from autoski.autonomy import build_controller
+from autoski.config import Config, RobotConfig, SkiConfig, replace_path
+from autoski.foundation.physics import box_inertia_kgm2, carving_curvature
 from control.lateral_model import LateralModel, pendulum_state
 from control.messages import ControllerInput, ControllerOutput
 from control.stability import stability_index, support_region
@@ -151,7 +151,7 @@ def run_plant(config: Config, speed_mps: float, kappa_amp_1pm: float, period_s: 
     """Sinusoidal curvature command; the joints follow the targets exactly (one tick late); the turn
     carves kappa = Howe(edging) (eq. 2) at constant speed. The index is recomputed afterwards with the
     Newton-Euler ZMP on the plant's joint trajectory (finite-difference rates and accelerations)."""
-    ctl = StabilityController(config)
+    ctl = build_controller(config)
     model = ctl.model
     dt = 1.0 / config.sim.control_hz
     depth = min(0.5 * model.mass_kg * G / config.snow.stiffness_npm, config.snow.max_penetration_m)

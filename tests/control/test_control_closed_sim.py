@@ -167,8 +167,7 @@ def test_zmp_estimate_against_the_true_centre_of_pressure(runs: dict[str, Run],
 def test_support_region_matches_the_simulated_contact_lines(edging_deg: float) -> None:
     """Standing still at a constant edging: the model's MSP and b_sr against the simulator's contact lines
     (the skis stand on their low edges), and the estimated index against the true one."""
-    from autoski.autonomy import controller_input
-    from control.controller import StabilityController
+    from autoski.autonomy import build_controller, controller_input
 
     cfg = Config()
     course = Course(name="flat", seed=0, slope=Slope(length_m=40.0, width_m=20.0, angle_deg=0.0),
@@ -179,8 +178,8 @@ def test_support_region_matches_the_simulated_contact_lines(edging_deg: float) -
     ticks = max(1, round(d / 0.0005))                    # the legs move at 5 cm/s, then hold 0.7 s
     sim = Simulator()
     try:
-        result = sim.reset(course, cfg, 0, render=False)
-        ctl = StabilityController(cfg)
+        result = sim.reset(course, cfg.simulator_setup, 0, render=False)
+        ctl = build_controller(cfg)
         for i in range(ticks + 70):
             q = d * min(1.0, i / ticks)
             result = sim.step(JointCommand(-q, q, 0.0))

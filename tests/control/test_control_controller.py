@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from controltools import PlantRun, config_with, run_plant
 
+from autoski.autonomy import build_controller
 from autoski.config import Config
-from autoski.skigeometry import carving_curvature
-from control import INITIAL_STATE, ControllerInput, ControlStatus, StabilityController
+from autoski.foundation.physics import carving_curvature
+from control import INITIAL_STATE, ControllerInput, ControlStatus
 
 CFG = Config()
 SAME_TURNS = {"controller__edging_correction_max_deg": 0.0, "controller__edging_index_floor": -1.0}
@@ -102,7 +103,7 @@ def test_legs_keep_stability_at_low_speed() -> None:
 def test_balanced_edging_in_howe_region_is_mode_independent() -> None:
     """At 5 m/s a 0.12 1/m command (least edging ~11 deg) is carved with the edging that balances it, within the
     10 % curvature band; the inverse region (gentle turns) keeps the least edging."""
-    ctl = StabilityController(CFG)
+    ctl = build_controller(CFG)
     ff, bal, _cap, depth, st = ctl.edging_for_command(0.12, 5.0, 0.0, 9.81)
     assert ControlStatus.EDGING_BALANCED in st and bal > ff > math.radians(5.0)
     k_cmd = carving_curvature(CFG.ski, ff, depth)
@@ -110,7 +111,7 @@ def test_balanced_edging_in_howe_region_is_mode_independent() -> None:
     assert 1.0 < carving_curvature(CFG.ski, bal, depth) / k_cmd <= 1.1 + 1e-9
     ff2, bal2, _, _, st2 = ctl.edging_for_command(0.08, 5.0, 0.0, 9.81)
     assert bal2 == ff2 < math.radians(5.0) and ControlStatus.EDGING_BALANCED not in st2
-    locked = StabilityController(config_with(controller__torso="locked"))
+    locked = build_controller(config_with(controller__torso="locked"))
     assert locked.edging_for_command(0.12, 5.0, 0.0, 9.81) == ctl.edging_for_command(0.12, 5.0, 0.0, 9.81)
 
 
@@ -124,7 +125,7 @@ def _input(t: float, **kw: float) -> ControllerInput:
 
 
 def test_advance_is_pure_and_reset_restarts() -> None:
-    ctl = StabilityController(CFG)
+    ctl = build_controller(CFG)
     s1, o1 = ctl.advance(INITIAL_STATE, _input(0.0))
     s2, o2 = ctl.advance(INITIAL_STATE, _input(0.0))
     assert (s1, o1) == (s2, o2)
@@ -136,7 +137,7 @@ def test_advance_is_pure_and_reset_restarts() -> None:
 
 
 def test_status_flags() -> None:
-    ctl = StabilityController(CFG)
+    ctl = build_controller(CFG)
     ctl.step(_input(0.0))
     assert ControlStatus.TIME_STEP_INVALID in ctl.step(_input(0.0)).status        # time did not advance
     assert ControlStatus.EDGING_MISMATCH in ctl.step(_input(0.02, edging_rad=0.3)).status
@@ -172,7 +173,7 @@ def test_roll_deficit_is_made_up_by_the_legs() -> None:
     """The snow gives under the more loaded ski: the base rolls 1 deg short of the leg kinematics. The legs'
     targets add the low-passed deficit (within its cap); a mismatch beyond edging_mismatch_deg (a ski off the
     snow) is not taken for compliance."""
-    ctl = StabilityController(CFG)
+    ctl = build_controller(CFG)
     s = CFG.robot.leg_spacing_m
     q = 0.5 * s * math.tan(math.radians(10.0))
     def inp(t: float, roll_deg: float) -> ControllerInput:
@@ -184,11 +185,11 @@ def test_roll_deficit_is_made_up_by_the_legs() -> None:
     ref = ctl.state.legs.value
     assert math.degrees(math.atan2(2 * (delta - ref), s)) == pytest.approx(1.0, abs=0.02)
     assert ctl.state.roll_deficit_rad == pytest.approx(math.radians(1.0), rel=1e-3)
-    capped = StabilityController(CFG)
+    capped = build_controller(CFG)
     for i in range(200):
         capped.step(inp(0.01 * i, 8.0))
     assert capped.state.roll_deficit_rad == pytest.approx(math.radians(CFG.controller.roll_deficit_max_deg), rel=1e-3)
-    lifted = StabilityController(CFG)
+    lifted = build_controller(CFG)
     for i in range(50):
         out = lifted.step(inp(0.01 * i, 3.0))                     # 7 deg apart: a ski off the snow
     assert lifted.state.roll_deficit_rad == 0.0 and ControlStatus.EDGING_MISMATCH in out.status

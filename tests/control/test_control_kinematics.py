@@ -10,7 +10,7 @@ import pytest
 from controltools import G, layout
 
 from autoski.config import Config
-from autoski.skigeometry import carving_curvature, edging_for_curvature
+from autoski.foundation.physics import carving_curvature, edging_for_curvature
 from control.inverse_model import EdgingStatus, InverseInteractionModel, edging_for_curvature_fast, ski_penetration_m
 from control.lateral_model import IkStatus, LateralModel, edging_for_legs, legs_for_edging, pendulum_state
 
@@ -65,7 +65,7 @@ def test_pendulum_state_rates_are_derivatives() -> None:
         assert (rho[2] - rho[0]) / (2 * h) == pytest.approx(st.base_rate_mps, abs=1e-8)
 
 
-def test_fast_inverse_equals_skigeometry() -> None:
+def test_fast_inverse_equals_the_bisection() -> None:
     rng = random.Random(3)
     for _ in range(3000):
         kappa = rng.uniform(-0.25, 0.25)

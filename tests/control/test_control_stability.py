@@ -11,7 +11,7 @@ import pytest
 from controltools import G, layout, rot_lean
 
 from autoski.config import Config
-from autoski.skigeometry import carving_curvature
+from autoski.foundation.physics import carving_curvature
 from control.lateral_model import LateralModel, edge_contact, leg_offset_for_edging, pendulum_state
 from control.stability import (
     BalanceStatus,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from autoski.config import OracleConfig
-from perception.messages import GateColor, PerceptionSource, Pose2D, TrackStatus
+from perception.messages import GateColor, PerceptionMode, Pose2D, TrackStatus
 from perception.oracle import OracleSource, TruthGate
 
 GATES = [(10.0 + 5.0 * i, 1.0 if i % 2 else -1.0, 4.0, "red" if i % 2 else "blue") for i in range(6)]  # 10..35 m
@@ -20,7 +20,7 @@ def test_field_of_view_and_range() -> None:
     gates = [*GATES, (8.0, 9.0, 4.0, "red")]  # 48 deg to the left: outside the field of view
     src = OracleSource(gates, cfg, np.random.default_rng(0))
     tl = src.update(0.0, POSE)
-    assert tl.source is PerceptionSource.ORACLE
+    assert tl.source is PerceptionMode.ORACLE
     assert [t.track_id for t in tl.tracks] == [0, 1, 2]  # 10, 15, 20 m; not 25+ nor the one off to the side
     for t in tl.tracks:
         g = TruthGate.from_tuple(gates[t.track_id])

@@ -57,8 +57,11 @@ class _OdometryTap:
         self.inner = inner
         self.odometry: dict[float, Pose2D] = {}
 
-    def reset(self, course: Course, config: Config, seed: int, first: StepResult) -> None:
-        self.inner.reset(course, config, seed, first)
+    def needs_camera(self, config: Config) -> bool:
+        return self.inner.needs_camera(config)
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self.inner.reset(course, config, seed)
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
         frame, odo = result.observation.frame, result.observation.odometry

@@ -290,9 +290,9 @@ def test_confirmation_distance_metric() -> None:
 
 
 def tl_source():  # type: ignore[no-untyped-def]
-    from perception.messages import PerceptionSource
+    from perception.messages import PerceptionMode
 
-    return PerceptionSource.VISION
+    return PerceptionMode.VISION
 
 
 # ---------------------------------------------------------------------------------------------------

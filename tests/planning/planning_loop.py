@@ -17,13 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from autoski.autonomy import build_planner
 from autoski.config import Config
 from perception.messages import (
     GateColor,
     GateTrack,
     ObstacleEstimate,
     ObstacleKind,
-    PerceptionSource,
+    PerceptionMode,
     Pose2D,
     TrackList,
     TrackStatus,
@@ -81,7 +82,7 @@ def track_list(t_s: float, pose: Pose2D, course: Course, range_m: float, half_fo
         if visible(pose, o.x_m, o.y_m, range_m, half_fov_rad):
             kind = ObstacleKind.ROCK if o.kind == "rock" else ObstacleKind.TREE
             obstacles.append(ObstacleEstimate(k, kind, (o.x_m, o.y_m), o.radius_m, 10, t_s))
-    return TrackList(t_s, PerceptionSource.ORACLE, tuple(tracks), tuple(obstacles))
+    return TrackList(t_s, PerceptionMode.ORACLE, tuple(tracks), tuple(obstacles))
 
 
 def speed_profile_mps(t_s: float) -> float:
@@ -97,7 +98,7 @@ def run_course(course: Course, config: Config | None = None, tau_s: float = 0.2,
     """Run the loop to the finish line. Noise (seeded): white odometry position noise and per-report gate
     position errors (the planner sees them, the referee does not). ``record`` collects every (input, output)."""
     config = config or Config()
-    planner = planner or Planner(config, dt_s)
+    planner = planner or build_planner(config, dt_s)
     planner.reset()
     half_fov = math.radians(fov_deg) / 2.0
     x, y = course.start.x_m, course.start.y_m

@@ -18,18 +18,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from planning_loop import COV0
 
+from autoski.autonomy import build_planner
 from autoski.config import Config
 from perception.messages import (
     GateColor,
     GateTrack,
     ObstacleEstimate,
     ObstacleKind,
-    PerceptionSource,
+    PerceptionMode,
     Pose2D,
     TrackList,
     TrackStatus,
 )
-from planning import LimitCheck, Planner, PlannerInput, PlannerOutput, PlannerStatus
+from planning import LimitCheck, PlannerInput, PlannerOutput, PlannerStatus
 from planning.limits import CurvatureBounds, ski_kappa_max_1pm
 
 CFG = Config()
@@ -37,6 +38,10 @@ SM = CFG.planner.smoothing
 A_LAT = CFG.planner.max_lateral_accel_mps2
 DT = 0.01
 TOL = 1e-9
+MAX_EDGING_RAD = math.radians(CFG.controller.max_edging_deg)  # the controller's, handed to the planner
+SKI_KAPPA_MAX = ski_kappa_max_1pm(robot=CFG.robot, ski=CFG.ski, snow=CFG.snow, max_edging_rad=MAX_EDGING_RAD)
+BOUNDS = CurvatureBounds.from_config(CFG.planner, robot=CFG.robot, ski=CFG.ski, snow=CFG.snow,
+                                     max_edging_rad=MAX_EDGING_RAD)
 
 
 def howe_kappa_by_hand(theta_deg: float, load_n: float, stiffness_npm: float) -> float:
@@ -49,7 +54,8 @@ def howe_kappa_by_hand(theta_deg: float, load_n: float, stiffness_npm: float) ->
 def test_ski_bound_is_howe_at_maximum_edging() -> None:
     # one ski carries half of 18 kg: 88.3 N; d = 88.3 / 25000 = 3.5 mm; 35 deg of edging: R = 6.54 m
     expected = howe_kappa_by_hand(35.0, 0.5 * 18.0 * 9.81, 25000.0)
-    assert ski_kappa_max_1pm(CFG) == pytest.approx(expected, rel=1e-12)
+    got = SKI_KAPPA_MAX
+    assert got == pytest.approx(expected, rel=1e-12)
     assert 1.0 / expected == pytest.approx(6.54, abs=0.01)
 
 
@@ -59,7 +65,7 @@ def test_bound_in_force(v: float, kappa: float | None) -> None:
     # the ski bound (1/6.54 m) holds up to v = sqrt(2.75 * 6.54) = 4.24 m/s, then 2.75 / v^2 (the default bound
     # on v^2 kappa is 2.75 m/s^2)
     assert A_LAT == 2.75
-    lim = CurvatureBounds.from_config(CFG).at_speed(v)
+    lim = BOUNDS.at_speed(v)
     k_ski = howe_kappa_by_hand(35.0, 88.29, 25000.0)
     assert lim.kappa_max_1pm == pytest.approx(kappa if kappa is not None else k_ski, rel=1e-12)
     vb = v + SM.speed_margin_mps
@@ -76,7 +82,7 @@ def random_inputs(seed: int, ticks: int) -> list[PlannerInput]:
              for i in range(40)]
     obstacles = [(30.0 + 20.0 * k + rng.uniform(-5, 5), rng.uniform(-2, 2), rng.uniform(0.3, 0.6)) for k in range(30)]
     out: list[PlannerInput] = []
-    tracks = TrackList(0.0, PerceptionSource.ORACLE, ())
+    tracks = TrackList(0.0, PerceptionMode.ORACLE, ())
     for k in range(ticks):
         t = k * DT
         v = float(np.clip(v + rng.uniform(-2.0, 2.0) * DT, 0.0, 9.0))  # |dv/dt| <= 2 m/s^2
@@ -94,7 +100,7 @@ def random_inputs(seed: int, ticks: int) -> list[PlannerInput]:
                         for i in shown)
             obs = tuple(ObstacleEstimate(j, ObstacleKind.ROCK, (ox, oy), r, 5, t)
                         for j, (ox, oy, r) in enumerate(obstacles) if x < ox < x + 25.0 and rng.random() < 0.9)
-            tracks = TrackList(t, PerceptionSource.ORACLE, gts if rng.random() > 0.05 else (), obs)
+            tracks = TrackList(t, PerceptionMode.ORACLE, gts if rng.random() > 0.05 else (), obs)
         pose = Pose2D(x, y, psi)
         if rng.random() < 0.002:
             pose = Pose2D(math.nan, y, psi)
@@ -103,7 +109,7 @@ def random_inputs(seed: int, ticks: int) -> list[PlannerInput]:
 
 
 def check_limits(outs: list[PlannerOutput], inputs: list[PlannerInput]) -> None:
-    k_ski = ski_kappa_max_1pm(CFG)
+    k_ski = SKI_KAPPA_MAX
     prev: PlannerOutput | None = None
     for o, inp in zip(outs, inputs):
         assert o.status is not PlannerStatus.SMOOTHER_ERROR, o.ruckig_result
@@ -126,7 +132,7 @@ def check_limits(outs: list[PlannerOutput], inputs: list[PlannerInput]) -> None:
 @given(seed=st.integers(0, 2**31 - 1))
 def test_every_limit_holds_at_every_tick(seed: int) -> None:
     inputs = random_inputs(seed, 1500)
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     outs = [planner.step(inp) for inp in inputs]
     check_limits(outs, inputs)
     statuses = {o.status for o in outs}
@@ -136,13 +142,13 @@ def test_every_limit_holds_at_every_tick(seed: int) -> None:
 
 def test_every_limit_holds_over_two_minutes() -> None:
     inputs = random_inputs(20240601, 12000)
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     check_limits([planner.step(inp) for inp in inputs], inputs)
 
 
 def test_a_speed_jump_is_flagged_and_braked_within_the_smoothing_limits() -> None:
-    planner = Planner(CFG, DT)
-    empty = TrackList(0.0, PerceptionSource.ORACLE, ())
+    planner = build_planner(CFG, DT)
+    empty = TrackList(0.0, PerceptionMode.ORACLE, ())
     # hold a left turn at 3 m/s with no gate: heading far right of the course makes the law turn left
     outs = [planner.step(PlannerInput(k * DT, Pose2D(0.0, 0.0, -1.2), 3.0, empty)) for k in range(300)]
     kappa0 = outs[-1].kappa_cmd_1pm
@@ -161,8 +167,8 @@ def test_a_speed_jump_is_flagged_and_braked_within_the_smoothing_limits() -> Non
 
 
 def test_invalid_input_brakes_to_zero_within_the_limits() -> None:
-    planner = Planner(CFG, DT)
-    empty = TrackList(0.0, PerceptionSource.ORACLE, ())
+    planner = build_planner(CFG, DT)
+    empty = TrackList(0.0, PerceptionMode.ORACLE, ())
     for k in range(200):
         planner.step(PlannerInput(k * DT, Pose2D(0.0, 0.0, -1.2), 3.0, empty))
     outs = [planner.step(PlannerInput(2.0 + k * DT, Pose2D(math.nan, 0.0, 0.0), 3.0, empty)) for k in range(300)]
@@ -174,8 +180,8 @@ def test_invalid_input_brakes_to_zero_within_the_limits() -> None:
 
 
 def test_a_ruckig_error_is_reported_not_hidden(monkeypatch: pytest.MonkeyPatch) -> None:
-    planner = Planner(CFG, DT)
-    empty = TrackList(0.0, PerceptionSource.ORACLE, ())
+    planner = build_planner(CFG, DT)
+    empty = TrackList(0.0, PerceptionMode.ORACLE, ())
     for k in range(100):
         last = planner.step(PlannerInput(k * DT, Pose2D(0.0, 0.0, -1.2), 3.0, empty))
 

@@ -25,7 +25,8 @@ from sim.course import generate_course
 CFG = Config()
 PC = CFG.planner
 SETTINGS = LineSettings.from_config(PC)
-BOUNDS = CurvatureBounds.from_config(CFG)
+BOUNDS = CurvatureBounds.from_config(CFG.planner, robot=CFG.robot, ski=CFG.ski, snow=CFG.snow,
+                                     max_edging_rad=math.radians(CFG.controller.max_edging_deg))
 GROW_M = 0.5 * (0.30 + 0.067) + PC.obstacle_margin_m
 
 

@@ -11,18 +11,19 @@ import math
 import pytest
 from planning_loop import COV0, run_course
 
+from autoski.autonomy import build_planner
 from autoski.config import Config
 from perception.messages import (
     GateColor,
     GateTrack,
     ObstacleEstimate,
-    PerceptionSource,
+    PerceptionMode,
     PoleSide,
     Pose2D,
     TrackList,
     TrackStatus,
 )
-from planning import NO_GATE_ID, Planner, PlannerInput, PlannerOutput, PlannerStatus
+from planning import NO_GATE_ID, PlannerInput, PlannerOutput, PlannerStatus
 from sim.course import Course, Obstacle, Start, generate_course
 
 CFG = Config()
@@ -35,7 +36,7 @@ def track(i: int, x: float, y: float, t: float, status: TrackStatus = TrackStatu
 
 
 def tracks(t: float, *gates: GateTrack, obstacles: tuple[ObstacleEstimate, ...] = ()) -> TrackList:
-    return TrackList(t, PerceptionSource.ORACLE, tuple(gates), obstacles)
+    return TrackList(t, PerceptionMode.ORACLE, tuple(gates), obstacles)
 
 
 def test_no_gate_in_view_returns_to_the_course_heading_and_zero_curvature() -> None:
@@ -55,7 +56,7 @@ def test_no_gate_in_view_returns_to_the_course_heading_and_zero_curvature() -> N
 
 
 def test_curvature_goes_to_zero_no_faster_than_the_rate_limit() -> None:
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     empty = tracks(0.0)
     for k in range(300):  # heading 69 deg right of the course: the command saturates at the bound (left turn)
         last = planner.step(PlannerInput(k * DT, Pose2D(0.0, 0.0, -1.2), 3.0, empty))
@@ -109,7 +110,7 @@ def test_targets_and_passages_follow_the_course() -> None:
 
 
 def test_gate_left_the_view_is_remembered() -> None:
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     g = track(3, 20.0, 1.5, 0.0)
     out = planner.step(PlannerInput(0.0, Pose2D(5.0, 0.0, 0.0), 3.0, tracks(0.0, g)))
     assert out.target_gate_id == 3 and out.status is PlannerStatus.TRACKING_GATE
@@ -126,7 +127,7 @@ def test_gate_left_the_view_is_remembered() -> None:
 
 
 def test_tentative_tracks_are_ignored_and_duplicates_merged() -> None:
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     out = planner.step(PlannerInput(0.0, Pose2D(5.0, 0.0, 0.0), 3.0,
                                     tracks(0.0, track(1, 20.0, 1.5, 0.0, TrackStatus.TENTATIVE))))
     assert out.status is PlannerStatus.NO_GATE_VISIBLE
@@ -159,7 +160,7 @@ def test_obstacle_on_the_line_is_avoided_then_tracking_resumes() -> None:
 
 def test_same_inputs_give_the_same_outputs_after_reset() -> None:
     course = generate_course(7)
-    planner = Planner(CFG, DT)
+    planner = build_planner(CFG, DT)
     rec: list[tuple[PlannerInput, PlannerOutput]] = []
     run_course(course, planner=planner, record=rec, max_time_s=15.0)
     planner.reset()

@@ -30,7 +30,7 @@ def test_pole_bases_match_segmentation_and_behind_is_not_seen() -> None:
     course = plain_course(angle_deg=6.0, speed_mps=4.0, gates=gates, length_m=80.0)
     cfg = Config()
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=True)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=True)
     checked = 0
     behind_checked = 0
     for _ in range(150):
@@ -73,7 +73,7 @@ def test_frame_rate_and_size() -> None:
     course = plain_course(angle_deg=6.0, speed_mps=3.0, length_m=60.0)
     cfg = Config()
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=True)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=True)
     frames = [res.observation.frame]
     for _ in range(50):
         frames.append(sim.step(JointCommand(0.0, 0.0, 0.0)).observation.frame)
@@ -95,7 +95,7 @@ def test_distant_terrain_detail_is_coarser_and_changes_almost_no_pixel() -> None
     for lod in (0.0, 15.0):
         cfg = replace_path(Config(), "sim.render_lod_m", lod)
         sim = Simulator()
-        res = sim.reset(course, cfg, seed=0, render=True)
+        res = sim.reset(course, cfg.simulator_setup, seed=0, render=True)
         frame = res.observation.frame
         scene = sim.scene
         assert frame is not None and scene is not None

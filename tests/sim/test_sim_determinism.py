@@ -17,7 +17,7 @@ SCRIPT = textwrap.dedent("""
     def episode(seed):
         course = generate_course(11)
         sim = Simulator()
-        res = sim.reset(course, Config(), seed=seed, render=True)
+        res = sim.reset(course, Config().simulator_setup, seed=seed, render=True)
         h = hashlib.sha256()
         q = 0.0
         for k in range(120):

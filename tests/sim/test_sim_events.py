@@ -22,7 +22,7 @@ def test_gates_and_obstacles_on_a_straight_run() -> None:
                     finish_x_m=70.0)
     cfg = Config()
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=False)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     while res.status is EpisodeStatus.RUNNING:
         res = sim.step(JointCommand(0.0, 0.0, 0.0))
     sim.close()
@@ -53,7 +53,7 @@ def test_fast_leg_step_throws_the_robot() -> None:
     course = plain_course(angle_deg=3.0, speed_mps=0.0)
     cfg = Config()
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=False)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     for _ in range(300):
         res = sim.step(JointCommand(-0.12, 0.12, 0.0))
         if res.status is not EpisodeStatus.RUNNING:
@@ -67,7 +67,7 @@ def test_fast_leg_step_throws_the_robot() -> None:
 def test_stopping_ends_the_episode() -> None:
     course = plain_course(angle_deg=2.0, speed_mps=1.0)  # friction exceeds the slope: it stops
     sim = Simulator()
-    res = sim.reset(course, Config(), seed=0, render=False)
+    res = sim.reset(course, Config().simulator_setup, seed=0, render=False)
     n = 0
     while res.status is EpisodeStatus.RUNNING and n < 2000:
         res = sim.step(JointCommand(0.0, 0.0, 0.0))

@@ -30,7 +30,7 @@ def test_straight_run_speed_matches_ode() -> None:
     cfg = Config()
     course = plain_course(angle_deg=angle, speed_mps=2.0)
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=False)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     t, v = [res.truth.t_s], [res.truth.speed_mps]
     for _ in range(1500):  # 15 s
         res = sim.step(JointCommand(0.0, 0.0, 0.0))
@@ -55,7 +55,7 @@ def test_standing_still_loads() -> None:
     angle = 3.0  # tan(3 deg) = 0.052 < mu = 0.07: static friction holds the robot
     course = plain_course(angle_deg=angle, speed_mps=0.0)
     sim = Simulator()
-    res = sim.reset(course, Config(), seed=0, render=False)
+    res = sim.reset(course, Config().simulator_setup, seed=0, render=False)
     for _ in range(100):
         res = sim.step(JointCommand(0.0, 0.0, 0.0))
     sim.close()
@@ -74,7 +74,7 @@ def test_leg_difference_gives_atan_edging(edging_deg: float) -> None:
     spacing = cfg.robot.leg_spacing_m
     q = 0.5 * spacing * math.tan(math.radians(edging_deg))
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=False)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     cur = 0.0
     for _ in range(300):  # ramp at 0.03 m/s, then hold
         cur += max(-0.0003, min(0.0003, q - cur))
@@ -97,7 +97,7 @@ def test_steady_carve_heading_rate_and_load_shift() -> None:
     course = plain_course(angle_deg=0.0, speed_mps=3.0, length_m=300.0)
     q = 0.5 * cfg.robot.leg_spacing_m * math.tan(edging)
     sim = Simulator()
-    res = sim.reset(course, cfg, seed=0, render=False)
+    res = sim.reset(course, cfg.simulator_setup, seed=0, render=False)
     cur = 0.0
     rows = []
     for k in range(500):

@@ -1,23 +1,34 @@
-"""Carving radius of a ski from its edging angle: Howe's formula, paper eq. (2), and its inverse.
+"""The physics the simulator's truth and the autonomy layers' models share: gravity, Howe's carving radius,
+the snow's penetration depth, box inertias.
+
+The foundation of autoski (DESIGN.md sections 2 and 4): the simulator's interaction model (the truth), the
+controller's inverse model and the planner's curvature bound all call these functions with the same records,
+so that they cannot drift apart.
+
+Howe's formula, paper eq. (2), the carving radius of a ski edged at theta with penetration depth d:
 
     r_Howe = L^2 / (8 [ (W_S + W_T - 2 W_W) / (4 cos theta) + d sin theta ])          (2)
 
-Below 5 deg of edging the paper lets the radius grow inversely with |theta| (skidding dominates
-there; Howe's radius stays finite at 0 but the real radius is infinite), continuous at 5 deg.
-The sign carries the turn direction: theta > 0 turns left (positive curvature).
-
-A foundation module: the simulator's interaction model (the truth) and the controller's inverse
-model both call it, with the same ``SkiConfig``. Curvature (1/R, signed) is used wherever a
+Below 5 deg of edging the paper lets the radius grow inversely with |theta| (skidding dominates there;
+Howe's radius stays finite at 0 but the real radius is infinite), continuous at 5 deg. The sign carries the
+turn direction: theta > 0 turns left (positive curvature). Curvature (1/R, signed) is used wherever a
 straight line must be representable: ``carving_curvature`` is 0 at theta = 0.
+
+The penetration depth d of eq. (2) grows with the ski's load F on a linear snow (DESIGN.md section 4):
+d = min(F / k_snow, d_max) (``penetration_depth_m``).
 """
 
 from __future__ import annotations
 
 import math
 
-from autoski.config import SkiConfig
+from autoski.foundation.records import SkiConfig, SnowConfig
+
+GRAVITY_MPS2 = 9.81
+"""The magnitude of gravity (W: (0, 0, -9.81) m/s^2, DESIGN.md section 3)."""
 
 INVERSE_REGION_RAD = math.radians(5.0)
+"""Below this edging the radius grows inversely with |theta| (paper section 2.2), above it Howe's eq. (2)."""
 
 
 def howe_radius_m(ski: SkiConfig, edging_rad: float, depth_m: float = 0.0) -> float:
@@ -72,3 +83,14 @@ def edging_for_curvature(ski: SkiConfig, kappa_1pm: float, depth_m: float, max_e
 def min_carving_radius_m(ski: SkiConfig, max_edging_rad: float, depth_m: float) -> float:
     """The tightest radius the ski carves: Howe's radius at the maximum edging."""
     return howe_radius_m(ski, max_edging_rad, depth_m)
+
+
+def penetration_depth_m(snow: SnowConfig, load_n: float) -> float:
+    """Depth d of eq. (2) of a ski pressed into the snow by ``load_n`` (N, >= 0): d = min(F / k_snow, d_max)."""
+    return min(load_n / snow.stiffness_npm, snow.max_penetration_m)
+
+
+def box_inertia_kgm2(mass_kg: float, sx_m: float, sy_m: float, sz_m: float) -> tuple[float, float, float]:
+    """Principal inertias (Ixx, Iyy, Izz) of a uniform box: the URDF and the lateral model share them."""
+    k = mass_kg / 12.0
+    return (k * (sy_m**2 + sz_m**2), k * (sx_m**2 + sz_m**2), k * (sx_m**2 + sy_m**2))

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from autoski.config import SkiConfig
-from autoski.skigeometry import (
+from autoski.foundation.physics import (
     carving_curvature,
     carving_radius_m,
     edging_for_curvature,
