@@ -27,16 +27,20 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from filterpy.kalman import KalmanFilter
-from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
 
+from perception.association import (
+    GATED_OUT_COST,
+    assign,
+    gate_threshold,
+    window_cannot_confirm,
+    window_confirms,
+)
 from perception.camera import PinholeCamera
 from perception.config import TrackerConfig
 from perception.messages import CameraPose, Mat2, ObstacleDetection, ObstacleEstimate, ObstacleKind, Pose2D, Vec2
 
 FloatArray = npt.NDArray[np.float64]
 
-GATED_OUT_COST = 1.0e6  # finite: linear_sum_assignment must never see inf or NaN
 VISIBLE_HEIGHT_M = 0.2  # the point of an obstacle that must be in the image for it to be expected seen
 MIN_RANGE_FOR_RADIUS_M = 1.0
 
@@ -121,7 +125,7 @@ class ObstacleTracker:
         self.cfg = cfg
         self.measurement_model = ObstacleMeasurementModel(cfg)
         self.visibility = ObstacleVisibility(camera, cfg)
-        self._gate_d2 = float(chi2.ppf(cfg.gate_probability, 2))
+        self._gate_d2 = gate_threshold(cfg.gate_probability, 2)
         self.reset()
 
     def reset(self) -> None:
@@ -165,7 +169,7 @@ class ObstacleTracker:
         for ti, tr in enumerate(tracks):
             if not tr.confirmed and (hit[ti] or expected[ti]):
                 tr.window.append(bool(hit[ti]))
-                if sum(tr.window) >= cfg.confirm_hits:
+                if window_confirms(tr.window, cfg.confirm_hits):
                     tr.confirmed = True
             elif not hit[ti] and expected[ti]:
                 tr.misses += 1
@@ -200,11 +204,8 @@ class ObstacleTracker:
                 d2 = float(e @ np.linalg.solve(S, e))
                 if math.isfinite(d2) and d2 <= self._gate_d2:
                     cost[t, j] = d2 / self._gate_d2
-        if (cost < GATED_OUT_COST).any():
-            rows, cols = linear_sum_assignment(cost)
-            for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
-                if cost[r, c] < GATED_OUT_COST:
-                    track_of[c] = r
+        for r, c in assign(cost):
+            track_of[c] = r
         return track_of
 
     def _initiate(self, det: ObstacleDetection, m: tuple[FloatArray, FloatArray], t_s: float) -> _ObstacleTrack:
@@ -224,7 +225,7 @@ class ObstacleTracker:
         if -pose.to_skier((float(tr.kf.x[0]), float(tr.kf.x[1])))[0] > cfg.forget_behind_m:
             return True
         if not tr.confirmed:
-            return sum(tr.window) + cfg.confirm_window - len(tr.window) < cfg.confirm_hits
+            return window_cannot_confirm(tr.window, cfg.confirm_hits, cfg.confirm_window)
         return tr.misses >= cfg.delete_misses
 
     def _merge_duplicates(self, tracks: list[_ObstacleTrack]) -> list[_ObstacleTrack]:

@@ -29,10 +29,15 @@ from enum import StrEnum
 import numpy as np
 import numpy.typing as npt
 from filterpy.kalman import KalmanFilter
-from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
 
 from autoski.foundation.records import GateGeometryConfig
+from perception.association import (
+    GATED_OUT_COST,
+    assign,
+    gate_threshold,
+    window_cannot_confirm,
+    window_confirms,
+)
 from perception.camera import PinholeCamera
 from perception.config import TrackerConfig
 from perception.messages import (
@@ -53,7 +58,6 @@ from perception.obstacles import ObstacleTracker
 
 FloatArray = npt.NDArray[np.float64]
 
-GATED_OUT_COST = 1.0e6  # finite: linear_sum_assignment must never see inf or NaN
 
 _H_BOTH = np.eye(3)
 _H_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])  # left pole = (x, y + w/2)
@@ -232,7 +236,7 @@ class MahalanobisHungarianAssociator:
 
     def __init__(self, cfg: TrackerConfig) -> None:
         self.cfg = cfg
-        self._gate = {k: float(chi2.ppf(cfg.gate_probability, k)) for k in (1, 2, 3)}
+        self._gate = {k: gate_threshold(cfg.gate_probability, k) for k in (1, 2, 3)}
         self.prefilter_m = cfg.min_separation_m + 5.0
 
     def associate(self, states: FloatArray, covs: FloatArray, colors: list[GateColor],
@@ -285,11 +289,9 @@ class MahalanobisHungarianAssociator:
                         cost[t, j] = c
                         best_h[(t, j)] = k
         if gated.any():
-            rows, cols = linear_sum_assignment(cost)
-            for r, c_ in zip(rows.tolist(), cols.tolist(), strict=True):
-                if cost[r, c_] < GATED_OUT_COST:
-                    track_of[c_] = r
-                    hyp_of[c_] = best_h[(r, c_)]
+            for r, c_ in assign(cost):
+                track_of[c_] = r
+                hyp_of[c_] = best_h[(r, c_)]
         return Association(tuple(track_of), tuple(hyp_of), cost, gated)
 
 
@@ -349,7 +351,8 @@ class GateConfirmer:
         return math.sqrt(max(best, 0.0))
 
     def confirms(self, track: _Track) -> bool:
-        return sum(track.window) >= self.cfg.confirm_hits and self.pole_sigma_m(track.kf.P) <= self.max_sigma_m
+        localised = self.pole_sigma_m(track.kf.P) <= self.max_sigma_m
+        return window_confirms(track.window, self.cfg.confirm_hits) and localised
 
 
 class GateDeleter:
@@ -364,9 +367,7 @@ class GateDeleter:
         if x_behind_m > cfg.forget_behind_m:
             return True
         if track.status is TrackStatus.TENTATIVE:
-            hits = sum(track.window)
-            remaining = cfg.confirm_window - len(track.window)
-            return hits + remaining < cfg.confirm_hits
+            return window_cannot_confirm(track.window, cfg.confirm_hits, cfg.confirm_window)
         return track.misses >= cfg.delete_misses
 
 

@@ -343,6 +343,16 @@ def config_reference(cls: type[Any], prefix: str = "") -> list[tuple[str, str, s
             rng = f"{'(' if meta.get('lo_open') else '['}{lo}, {hi}]"
         else:
             rng = ""
-        rows.append((key, repr(getattr(instance, f.name)), str(meta.get("unit", "")), rng,
+        rows.append((key, _default_text(getattr(instance, f.name)), str(meta.get("unit", "")), rng,
                      str(meta.get("doc", ""))))
     return rows
+
+
+def _default_text(value: Any) -> str:
+    """A default as the reference shows it: a list of records (the fuzzy variables, the rules) by their names
+    or count, the whole of it being what ``autoski config show`` prints; anything else as its repr."""
+    if isinstance(value, tuple) and value and all(dataclasses.is_dataclass(v) for v in value):
+        names = [getattr(v, "name", None) for v in value]
+        listed = ", ".join(str(n) for n in names) if all(names) else f"{len(value)} entries"
+        return f"{listed} (in full: `autoski config show`)"
+    return repr(value)

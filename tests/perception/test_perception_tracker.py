@@ -10,6 +10,7 @@ import pytest
 import synth
 
 from autoski.config import Config, TrackerConfig
+from perception.association import GATED_OUT_COST
 from perception.camera import PinholeCamera, mounted_camera_pose
 from perception.detector import GateDetector
 from perception.messages import (
@@ -32,7 +33,7 @@ from perception.metrics import (
     count_id_switches,
     gospa,
 )
-from perception.tracker import GATED_OUT_COST, GateTracker
+from perception.tracker import GateTracker
 
 CFG = Config()
 CAM = PinholeCamera.from_config(CFG.camera)
@@ -381,3 +382,16 @@ def test_far_one_panel_gate_on_real_frames_is_not_confirmed_off_the_gate() -> No
     assert false_tracks == set()
     assert count_id_switches(assocs) == 0
     assert first[4] >= 8.0
+
+
+def test_shared_association_helpers() -> None:
+    """The Hungarian assignment leaves gated-out cells unassigned; M of N confirms and gives up exactly."""
+    from perception.association import assign, gate_threshold, window_cannot_confirm, window_confirms
+
+    cost = np.array([[0.2, GATED_OUT_COST], [0.1, 0.3], [GATED_OUT_COST, GATED_OUT_COST]])
+    assert assign(cost) == [(0, 0), (1, 1)]  # row 2 is gated out everywhere: no pair
+    assert assign(np.full((2, 2), GATED_OUT_COST)) == []
+    assert gate_threshold(0.99, 2) == pytest.approx(-2.0 * math.log(0.01))  # chi-square, 2 dof, closed form
+    assert window_confirms([True, False, True], 2) and not window_confirms([True, False, False], 2)
+    assert window_cannot_confirm([True, False, False, False], 3, 5)  # 1 hit + 1 left < 3
+    assert not window_cannot_confirm([True, False, False], 3, 5)  # 1 hit + 2 left = 3
