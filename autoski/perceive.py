@@ -1,7 +1,7 @@
 """``autoski perceive DIR``: the gate detector alone over a saved-frames dataset (DESIGN.md section 6).
 
 Every good frame goes through ``perception.detector.GateDetector`` with the camera pose of its label (in S,
-with gravity's up); the label becomes the truth (``perception.labels``: gates in S through the label's true
+with gravity's up); the label becomes the truth (``perception.label_truth``: gates in S through the label's true
 skier pose, *fully in view* when both pole bases and both panels lie inside the image, in front of the
 camera). Detections are matched one-to-one per frame (``perception.metrics``). The report (JSON) has the
 headline figures for gates fully in view within ``--max-range`` (default 20 m): precision, recall, F1, the
@@ -36,7 +36,7 @@ from autoski.config import Config, ConfigError, load_config, write_text_atomic
 from perception.camera import PinholeCamera
 from perception.dataset import Dataset, Frame, FrameProblem
 from perception.detector import GateDetector
-from perception.labels import camera_pose_s, gate_truths, obstacle_truths
+from perception.label_truth import camera_pose_s, gate_truths, obstacle_truths
 from perception.messages import Detections
 from perception.metrics import (
     DetectionSummary,

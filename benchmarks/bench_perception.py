@@ -106,7 +106,7 @@ def bench_detector_real(cfg: Config, root: Path, repeats: int) -> dict[str, Any]
     the machine); ``frames_per_s_pass``, the best whole pass so met; ``frames_per_s_preloaded``, the best pass
     over frames decoded beforehand (from main memory)."""
     from perception.dataset import Dataset
-    from perception.labels import camera_pose_s
+    from perception.label_truth import camera_pose_s
 
     ds = Dataset(root)
     m = ds.manifest

@@ -11,43 +11,52 @@ timed. Prints one JSON object: the median, percentiles and the medians of ticks 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
+from types import ModuleType
 
 from autoski.autonomy import build_planner
 from autoski.config import Config
 from perception.messages import (
-    GateColor,
-    GateTrack,
-    ObstacleEstimate,
-    ObstacleKind,
-    PerceptionMode,
     Pose2D,
     TrackList,
-    TrackStatus,
 )
 from planning import PlannerInput
 from sim.course import Course, GeneratorSpec, generate_course
 
+ROOT = Path(__file__).resolve().parents[1]
+
 SEEDS = (1, 2, 3)  # 1, 2 and 0 obstacles
 REPEATS = 3
-COV = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.01))
+
+
+def _loop() -> ModuleType:
+    """The kinematic planner loop of the planning tests (``tests/planning/planning_loop.py``): the track lists an
+    oracle with a 25 m, +-40 deg view hands the planner, and the speed profile."""
+    path = ROOT / "tests" / "planning" / "planning_loop.py"
+    spec = importlib.util.spec_from_file_location("planning_loop", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["planning_loop"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+LOOP = _loop()
+VIEW_RANGE_M = 25.0
+VIEW_HALF_FOV_RAD = math.radians(40.0)
 
 
 def _tracks(t_s: float, pose: Pose2D, course: Course) -> TrackList:
-    def seen(x: float, y: float) -> bool:
-        fx, fy = pose.to_skier((x, y))
-        return fx > 0.0 and math.hypot(fx, fy) <= 25.0 and abs(math.atan2(fy, fx)) <= math.radians(40.0)
-
-    gates = tuple(GateTrack(i, GateColor.RED if g.color == "red" else GateColor.BLUE, TrackStatus.CONFIRMED,
-                            (g.x_m, g.y_m), g.width_m, COV, 10, 0, 0.0, t_s)
-                  for i, g in enumerate(course.gates) if seen(g.x_m, g.y_m))
-    obstacles = tuple(ObstacleEstimate(k, ObstacleKind.ROCK, (o.x_m, o.y_m), o.radius_m, 10, t_s)
-                      for k, o in enumerate(course.obstacles) if seen(o.x_m, o.y_m))
-    return TrackList(t_s, PerceptionMode.ORACLE, gates, obstacles)
+    tracks: TrackList = LOOP.track_list(t_s, pose, course, VIEW_RANGE_M, VIEW_HALF_FOV_RAD)
+    return tracks
 
 
 def _record(cfg: Config, course: Course) -> list[PlannerInput]:
@@ -58,7 +67,7 @@ def _record(cfg: Config, course: Course) -> list[PlannerInput]:
     out: list[PlannerInput] = []
     k = 0
     while x < course.finish_x_m and t < 90.0:
-        v = min(6.0, 2.0 + 0.25 * t)
+        v = LOOP.speed_profile_mps(t)
         pose = Pose2D(x, y, psi)
         if k % (cfg.sim.control_hz // cfg.camera.hz) == 0:
             tracks = _tracks(t, pose, course)

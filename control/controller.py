@@ -65,7 +65,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 from autoski.foundation.physics import GRAVITY_MPS2, INVERSE_REGION_RAD, carving_curvature
 from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
@@ -237,21 +236,51 @@ class StabilityController:
         """The pure tick: (state, input) -> (next state, output); ``self`` holds only constants."""
         model = self.model
         limit = self.trunk_limit_rad
-        dt, status = _time_step(state.started, inp.t_s, state.t_s, self.nominal_dt_s)
+        started = state.started
+        status = 0
+        dt = inp.t_s - state.t_s
+        if not started:
+            dt = self.nominal_dt_s
+        elif not 0.0 < dt <= MAX_STEP_S:
+            dt = self.nominal_dt_s
+            status = _TIME_STEP_INVALID
+        # ---- 1.-4. ZMP estimate, edging, need, fuzzy regulator (the functions below the class)
         est = _zmp_estimate(model, state, inp, dt, self.accel_tau_s, self.rate_tau_s, self.mismatch_rad,
                             self.compliance_tau_s, self.deficit_max_rad, self.zmp_per_trunk_accel_m)
-        edging = _edging(self.inverse, model, self.ski, self.tolerance, self.max_edging_rad, self.index_floor,
-                         inp.kappa_cmd_1pm, inp.speed_mps, est.gy, est.gz)
+        ff, balanced, capped, depth, edging_status = _edging(self.inverse, model, self.ski, self.tolerance,
+                                                             self.max_edging_rad, self.index_floor,
+                                                             inp.kappa_cmd_1pm, inp.speed_mps, est.gy, est.gz)
         need = _need(model, self.ski, limit, self.legs_accel_mps2, self.preview_s, self.zmp_per_leg_accel_m,
-                     self.rate_tau_s, state, inp, dt, est, edging)
-        reg = _regulate(self.fuzzy, limit, self.release_s, state.trunk_authority, dt, need, est.jerk)
-        trunk, trunk_status = _trunk_reference(self.trunk_axis, self.locked, limit, self.trunk_speed_radps, state,
-                                               inp, reg.w_trunk, need.trunk_balance, dt)
-        target = _legs_target(model, self.stroke_m, self.leg_speed_mps, self.correction_max_rad, edging.capped,
-                              reg.u_legs, state, inp)
-        legs, delta, legs_status = _legs_reference(self.legs_axis, model.spacing_m, self.stroke_m, target,
-                                                   est.roll_deficit, dt)
-        status |= est.status | edging.status | need.status | reg.status | trunk_status | target.status | legs_status
+                     self.rate_tau_s, state, inp, dt, est, capped, depth)
+        saturation, w_trunk, u_legs, fuzzy_status = _regulate(self.fuzzy, limit, self.release_s,
+                                                              state.trunk_authority, dt, need, est.jerk)
+        status |= est.status | edging_status | need.status | fuzzy_status
+        # ---- 5. trunk
+        trunk = state.trunk if started else AxisState(_clip(inp.trunk_rad, -limit, limit),
+                                                      _clip(inp.trunk_rate_radps, -self.trunk_speed_radps,
+                                                            self.trunk_speed_radps), 0.0)
+        trunk_target = 0.0 if self.locked else w_trunk * need.trunk_balance
+        trunk = self.trunk_axis.step(trunk, trunk_target, dt)
+        if abs(trunk.value - trunk_target) > 1e-9:
+            status |= _TRUNK_RATE_LIMITED
+        # ---- 6. legs: fuzzy correction, inverse kinematics
+        reduced = max(0.0, abs(capped) - u_legs * self.correction_max_rad)
+        target = math.copysign(reduced, capped)
+        if reduced < abs(capped):
+            status |= _EDGING_REDUCED
+        stroke = self.stroke_m
+        if started:
+            legs = state.legs
+        else:
+            legs = AxisState(_clip(0.5 * (inp.leg_right_m - inp.leg_left_m), -stroke, stroke),
+                             _clip(0.5 * (inp.leg_right_rate_mps - inp.leg_left_rate_mps),
+                                   -self.leg_speed_mps, self.leg_speed_mps), 0.0)
+        delta_target = _clip(leg_offset_for_edging(model, target), -stroke, stroke)
+        # ---- 7. smooth references
+        legs = self.legs_axis.step(legs, delta_target, dt)
+        if abs(legs.value - delta_target) > 1e-9:
+            status |= _LEGS_RATE_LIMITED
+        delta = _clip(legs.value + 0.5 * model.spacing_m * est.roll_deficit, -stroke, stroke)
         new_state = ControllerState(
             started=True, t_s=inp.t_s, legs=legs, trunk=trunk,
             leg_left_rate_mps=inp.leg_left_rate_mps, leg_right_rate_mps=inp.leg_right_rate_mps,
@@ -259,19 +288,21 @@ class StabilityController:
             leg_left_acc_mps2=est.acc_l, leg_right_acc_mps2=est.acc_r, trunk_acc_radps2=est.acc_t,
             need_index=need.need, need_index_rate_1ps=need.need_rate,
             radial_accel_mps2=est.a_r, radial_jerk_mps3=est.jerk,
-            roll_deficit_rad=est.roll_deficit, trunk_authority=reg.w_trunk,
+            roll_deficit_rad=est.roll_deficit, trunk_authority=w_trunk,
         )
-        return new_state, _output(inp, model.spacing_m, est, edging, need, reg, trunk, legs, target.target, delta,
-                                  status)
-
+        return new_state, _output(inp, model.spacing_m, est, ff, balanced, capped, depth, need, saturation, w_trunk,
+                                  u_legs, trunk, legs, target, delta, status)
 
 
 # ------------------------------------------------------------------------------------------ the sections of a tick
-# ``StabilityController.advance`` calls these in order. Each is a function of the previous state, the input,
-# the sections before it and the controller's constants (passed in); its status bits are plain ints.
+# Sections 1-4 of ``StabilityController.advance``, in order: each a function of the previous state, the input,
+# the sections before it and the controller's constants (passed in), its status bits plain ints. Sections 5-7
+# (a few lines each) stay inline in ``advance``: as functions their call overhead cost the tick ~1.5 % more. The
+# records are plain slotted dataclasses (a NamedTuple's fields read slower, a frozen dataclass builds slower).
 
 
-class _Estimate(NamedTuple):
+@dataclass(slots=True)
+class _Estimate:
     """Section 1: the measured state's ZMP and stability index, and what the next state keeps of it."""
 
     acc_l: float  # filtered accelerations of the measured joints
@@ -293,17 +324,8 @@ class _Estimate(NamedTuple):
     status: int
 
 
-class _Edging(NamedTuple):
-    """Section 2: the legs' chain before the fuzzy correction."""
-
-    ff: float  # the inverse interaction model's edging (eq. 2)
-    balanced: float  # within the curvature tolerance, the upright robot's ZMP on the MSP
-    capped: float  # capped at the standing-still index floor
-    depth: float  # penetration depth of the nominal ski load
-    status: int
-
-
-class _Need(NamedTuple):
+@dataclass(slots=True)
+class _Need:
     """Section 3: the index the legs alone give and the trunk lean that serves it best."""
 
     e_goal: float  # (y_ZMP - y_MSP) / b_sr where the legs are heading, trunk upright
@@ -314,35 +336,6 @@ class _Need(NamedTuple):
     q_goal: float  # the lean that centres the goal's ZMP, unlimited
     index_best: float  # the goal's index with the trunk's best lean within its limit
     status: int
-
-
-class _Regulation(NamedTuple):
-    """Section 4: the fuzzy regulator's outputs."""
-
-    saturation: float  # torso saturation: the balancing lean over the trunk's range
-    w_trunk: float  # trunk authority (released slowly)
-    u_legs: float  # leg correction
-    status: int
-
-
-class _LegsTarget(NamedTuple):
-    """Section 6: the legs' target and the reference it starts from."""
-
-    target: float  # the edging after the fuzzy correction
-    start: AxisState  # the legs' reference before this tick's step
-    delta: float  # the target's leg offset (inverse kinematics), within the stroke
-    status: int
-
-
-def _time_step(started: bool, t_s: float, prev_t_s: float, nominal_dt_s: float) -> tuple[float, int]:
-    """The step since the previous tick and its status: the nominal step on the first tick, and in place of a
-    non-positive step or one above ``MAX_STEP_S`` (``TIME_STEP_INVALID``)."""
-    if not started:
-        return nominal_dt_s, 0
-    dt = t_s - prev_t_s
-    if not 0.0 < dt <= MAX_STEP_S:
-        return nominal_dt_s, _TIME_STEP_INVALID
-    return dt, 0
 
 
 def _zmp_estimate(model: LateralModel, state: ControllerState, inp: ControllerInput, dt: float, accel_tau_s: float,
@@ -399,9 +392,10 @@ def _zmp_estimate(model: LateralModel, state: ControllerState, inp: ControllerIn
 
 def _edging(inverse: InverseInteractionModel, model: LateralModel, ski: SkiConfig, tolerance: float,
             max_edging_rad: float, index_floor: float, kappa_1pm: float, speed_mps: float, gravity_y_mps2: float,
-            gravity_z_mps2: float) -> _Edging:
+            gravity_z_mps2: float) -> tuple[float, float, float, float, int]:
     """Section 2: the curvature command through the inverse interaction model (eq. 2), balanced within the
-    curvature tolerance in Howe's region, capped at the standing-still index floor."""
+    curvature tolerance in Howe's region, capped at the standing-still index floor: (feed-forward, balanced,
+    capped, penetration depth, status)."""
     status = 0
     cmd = inverse.edging(kappa_1pm, speed_mps, gravity_z_mps2)
     if cmd.status is EdgingStatus.SATURATED:
@@ -416,7 +410,7 @@ def _edging(inverse: InverseInteractionModel, model: LateralModel, ski: SkiConfi
     capped = stable_edging(model, ski, balanced, speed_mps, cmd.depth_m, gravity_y_mps2, gravity_z_mps2, index_floor)
     if capped != balanced:
         status |= _EDGING_CAPPED
-    return _Edging(ff, balanced, capped, cmd.depth_m, status)
+    return ff, balanced, capped, cmd.depth_m, status
 
 
 def _legs_preview(legs_now: float, legs_rate: float, legs_goal: float, accel_mps2: float,
@@ -445,18 +439,18 @@ def _legs_preview(legs_now: float, legs_rate: float, legs_goal: float, accel_mps
 
 def _need(model: LateralModel, ski: SkiConfig, limit: float, legs_accel_mps2: float, preview_s: float,
           zmp_per_leg_accel_m: float, rate_tau_s: float, state: ControllerState, inp: ControllerInput, dt: float,
-          est: _Estimate, edging: _Edging) -> _Need:
+          est: _Estimate, capped: float, depth: float) -> _Need:
     """Section 3: the index the legs alone give (trunk upright) now, on the way and where the legs are heading;
     the lowest is Phi_need, and the trunk lean that keeps all of them furthest inside the balancing lean.
 
     e = (y_ZMP - y_MSP) / b_sr (Phi = 1 - e^2) at each state, and its sensitivity k to the trunk."""
     v = inp.speed_mps
     gy, gz, theta = est.gy, est.gz, est.theta
-    capped, depth = edging.capped, edging.depth
     a_goal = v * v * carving_curvature(ski, capped, depth)
     e_goal = static_offset(model, capped, 0.0, gy + a_goal, gz)
     k_goal = trunk_sensitivity(model, capped, gy + a_goal, gz)
-    e_now = (est.upright_y - est.region.msp_y_m) / est.region.half_width_m
+    region = est.region
+    e_now = (est.upright_y - region.msp_y_m) / region.half_width_m
     k_now = trunk_sensitivity(model, theta, gy + est.a_r, gz)
     # where the legs will be when a trunk motion started now takes effect
     started = state.started
@@ -492,11 +486,11 @@ def _need(model: LateralModel, ski: SkiConfig, limit: float, legs_accel_mps2: fl
 
 
 def _regulate(fuzzy: FuzzyRegulator, limit: float, release_s: float, trunk_authority: float, dt: float,
-              need: _Need, jerk: float) -> _Regulation:
-    """Section 4: the fuzzy regulator (section 3.3), its inputs independent of the torso mode: the trunk
-    authority from the need (trunk upright), released slowly from ``trunk_authority``; the leg correction from
-    what even the trunk's best lean at the goal leaves ("when with torso we can not compensate ... we have to
-    use legs")."""
+              need: _Need, jerk: float) -> tuple[float, float, float, int]:
+    """Section 4: the fuzzy regulator (section 3.3), its inputs independent of the torso mode: (torso saturation,
+    trunk authority w, leg correction u, status). w comes from the need (trunk upright) and is released slowly
+    from ``trunk_authority``; u from what even the trunk's best lean at the goal leaves ("when with torso we can
+    not compensate ... we have to use legs")."""
     saturation = 1.0 if limit <= 0.0 else min(abs(need.q_free) / limit, 1.0)
     saturation_goal = 1.0 if limit <= 0.0 else min(abs(need.q_goal) / limit, 1.0)
     movement = abs(jerk)
@@ -507,53 +501,12 @@ def _regulate(fuzzy: FuzzyRegulator, limit: float, release_s: float, trunk_autho
     # and forth (each start pushes the ZMP the wrong way)
     w_fuzzy = _clip(fz.trunk, 0.0, 1.0)
     w_trunk = max(w_fuzzy, trunk_authority - dt / release_s) if release_s > 0.0 else w_fuzzy
-    return _Regulation(saturation, w_trunk, _clip(fz.legs, 0.0, 1.0), status)
+    return saturation, w_trunk, _clip(fz.legs, 0.0, 1.0), status
 
 
-def _trunk_reference(axis: CriticallyDampedAxis, locked: bool, limit: float, speed_radps: float,
-                     state: ControllerState, inp: ControllerInput, w_trunk: float, trunk_balance: float,
-                     dt: float) -> tuple[AxisState, int]:
-    """Section 5: the trunk's reference one step toward w x (balancing lean), or 0 when ``locked``; on the
-    first tick it starts from the measured trunk."""
-    if state.started:
-        start = state.trunk
-    else:
-        start = AxisState(_clip(inp.trunk_rad, -limit, limit), _clip(inp.trunk_rate_radps, -speed_radps, speed_radps),
-                          0.0)
-    target = 0.0 if locked else w_trunk * trunk_balance
-    ref = axis.step(start, target, dt)
-    return ref, (_TRUNK_RATE_LIMITED if abs(ref.value - target) > 1e-9 else 0)
-
-
-def _legs_target(model: LateralModel, stroke_m: float, speed_mps: float, correction_max_rad: float, capped: float,
-                 u_legs: float, state: ControllerState, inp: ControllerInput) -> _LegsTarget:
-    """Section 6: the fuzzy legs take u x edging_correction_max off the edging's magnitude; inverse kinematics
-    to the leg offset delta; on the first tick the reference starts from the measured legs."""
-    reduced = max(0.0, abs(capped) - u_legs * correction_max_rad)
-    target = math.copysign(reduced, capped)
-    status = _EDGING_REDUCED if reduced < abs(capped) else 0
-    if state.started:
-        start = state.legs
-    else:
-        start = AxisState(_clip(0.5 * (inp.leg_right_m - inp.leg_left_m), -stroke_m, stroke_m),
-                          _clip(0.5 * (inp.leg_right_rate_mps - inp.leg_left_rate_mps), -speed_mps, speed_mps), 0.0)
-    delta = _clip(leg_offset_for_edging(model, target), -stroke_m, stroke_m)
-    return _LegsTarget(target, start, delta, status)
-
-
-def _legs_reference(axis: JerkLimitedAxis, spacing_m: float, stroke_m: float, legs: _LegsTarget,
-                    roll_deficit: float, dt: float) -> tuple[AxisState, float, int]:
-    """Section 7: the legs' jerk-limited reference one step toward the target, and the leg offset it
-    commands with the roll deficit added (within the stroke)."""
-    ref = axis.step(legs.start, legs.delta, dt)
-    status = _LEGS_RATE_LIMITED if abs(ref.value - legs.delta) > 1e-9 else 0
-    delta = _clip(ref.value + 0.5 * spacing_m * roll_deficit, -stroke_m, stroke_m)
-    return ref, delta, status
-
-
-def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, edging: _Edging, need: _Need,
-            reg: _Regulation, trunk: AxisState, legs: AxisState, target: float, delta: float,
-            status: int) -> ControllerOutput:
+def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, ff: float, balanced: float, capped: float,
+            depth: float, need: _Need, saturation: float, w_trunk: float, u_legs: float, trunk: AxisState,
+            legs: AxisState, target: float, delta: float, status: int) -> ControllerOutput:
     """The joint targets and what the tick found on the way."""
     return ControllerOutput(
         t_s=inp.t_s,
@@ -565,11 +518,11 @@ def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, edging: _Edg
         trunk_rate_radps=trunk.rate,
         edging_cmd_rad=math.atan2(2.0 * delta, spacing_m),
         edging_target_rad=target,
-        edging_ff_rad=edging.ff,
-        edging_balanced_rad=edging.balanced,
-        edging_stable_rad=edging.capped,
-        edging_correction_rad=edging.capped - target,
-        penetration_m=edging.depth,
+        edging_ff_rad=ff,
+        edging_balanced_rad=balanced,
+        edging_stable_rad=capped,
+        edging_correction_rad=capped - target,
+        penetration_m=depth,
         zmp_y_est_m=est.zmp_y,
         msp_y_m=est.region.msp_y_m,
         support_half_width_m=est.region.half_width_m,
@@ -583,8 +536,8 @@ def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, edging: _Edg
         radial_accel_mps2=est.a_r,
         radial_jerk_mps3=est.jerk,
         trunk_balance_rad=need.trunk_balance,
-        torso_saturation=reg.saturation,
-        fuzzy_trunk=reg.w_trunk,
-        fuzzy_legs=reg.u_legs,
+        torso_saturation=saturation,
+        fuzzy_trunk=w_trunk,
+        fuzzy_legs=u_legs,
         status=ControlStatus(status),
     )

@@ -39,20 +39,6 @@ class FuzzyOutput(NamedTuple):
     status: FuzzyStatus
 
 
-Terms = tuple[tuple[float, float, float, float], ...]
-
-
-def _membership(x: float, a: float, b: float, c: float, d: float) -> float:
-    """Trapezoid (a, b, c, d); shoulders (a == b, c == d) are 1 up to their edge."""
-    if x < a or x > d:
-        return 0.0
-    if x < b:
-        return (x - a) / (b - a)
-    if x <= c:
-        return 1.0
-    return (d - x) / (d - c)
-
-
 def _membership_array(x: NDArray[np.float64], a: float, b: float, c: float, d: float) -> NDArray[np.float64]:
     rise = (x - a) / (b - a) if b > a else np.where(x >= a, 1.0, 0.0)
     fall = (d - x) / (d - c) if d > c else np.where(x <= d, 1.0, 0.0)
@@ -135,7 +121,7 @@ class FuzzyRegulator:
         for vi, lo, hi, terms in self._in_vars:
             x = xs[vi]
             x = lo if x < lo else (hi if x > hi else x)
-            for a, b, c, d in terms:   # _membership, inlined
+            for a, b, c, d in terms:  # the trapezoid (a, b, c, d) of _membership_array, one value at a time
                 if x < a or x > d:
                     mu.append(0.0)
                 elif x < b:

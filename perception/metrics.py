@@ -2,7 +2,7 @@
 the distance before each gate at which it was confirmed.
 
 Truth comes in as plain records (``GateTruth``, ``ObstacleTruth``; positions in S like the detections, e.g.
-made from a saved frame's labels by ``perception.labels``), tracks as ``messages.GateTrack`` (positions in W).
+made from a saved frame's labels by ``perception.label_truth``), tracks as ``messages.GateTrack`` (positions in W).
 Matching is one-to-one (Hungarian, ``scipy.optimize.linear_sum_assignment``) on ground distance with a
 range-relative threshold and equal colour/kind. Truth outside the scored set (not fully in view, too far)
 is "ignore": a detection matched to it is neither a true nor a false positive.

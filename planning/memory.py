@@ -52,7 +52,6 @@ class CourseMemory:
         self._last_passed: _Gate | None = None
         self._passed_count = 0
         self._last_event_s = -math.inf
-        self._x_m = -math.inf
         self._tracks_seen: TrackList | None = None
 
     # ---------------------------------------------------------------- update
@@ -61,7 +60,6 @@ class CourseMemory:
         if self._start_w_m is None:
             self._start_w_m = (pose.x_m, pose.y_m)
             self._last_event_s = t_s
-        self._x_m = pose.x_m
         if tracks is not self._tracks_seen:
             self._tracks_seen = tracks
             for tr in tracks.confirmed():

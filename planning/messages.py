@@ -78,10 +78,6 @@ class CommandLimits:
     accel_max_1pmps2: float
     jerk_max_1pmps3: float
 
-    @property
-    def min_radius_m(self) -> float:
-        return 1.0 / self.kappa_max_1pm if self.kappa_max_1pm > 0.0 else math.inf
-
 
 @dataclass(frozen=True)
 class PlannerOutput:

@@ -80,10 +80,6 @@ class Planner:
         """The grown discs the current line was planned around."""
         return self._keepouts
 
-    @property
-    def half_width_m(self) -> float:
-        return self._half_width_m
-
     def reset(self) -> None:
         self._memory.reset()
         self._smoother.reset(0.0)

@@ -14,7 +14,7 @@ import numpy as np
 
 from sim.course import Course
 from sim.messages import CameraFrame
-from sim.scene import CameraPose, LabelKind, Scene, rotation_to_quaternion
+from sim.scene import CameraView, LabelKind, Scene, rotation_to_quaternion
 
 MIN_PIXELS = 2
 
@@ -29,7 +29,7 @@ def frame_label(scene: Scene, course: Course, frame: CameraFrame,
     seg = frame.segmentation
     ids, counts = np.unique(seg, return_counts=True)
     present = {int(i) for i, c in zip(ids, counts) if c >= MIN_PIXELS}
-    pose = CameraPose(position_w=frame.position_w, rotation_w=frame.rotation_w)
+    pose = CameraView(position_w=frame.position_w, rotation_w=frame.rotation_w)
     gates: dict[int, dict[str, Any]] = {}
     panel_boxes: dict[int, list[list[float]]] = {}
     pole_visible: dict[tuple[int, int], bool] = {}

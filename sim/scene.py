@@ -62,7 +62,7 @@ class Label:
 
 
 @dataclass(frozen=True)
-class CameraPose:
+class CameraView:
     """Camera optical frame (OpenCV axes) in W: position and rotation matrix (columns = camera axes in W)."""
 
     position_w: NDArray[np.float64]
@@ -225,13 +225,13 @@ class Scene:
                      (LINK_NAMES.index("trunk"), trunk)):
             pb.resetJointState(self.robot, j, v, physicsClientId=self.cid)
 
-    def camera_pose(self, trunk_position_w: NDArray[np.float64], trunk_rotation_w: NDArray[np.float64]) -> CameraPose:
+    def camera_pose(self, trunk_position_w: NDArray[np.float64], trunk_rotation_w: NDArray[np.float64]) -> CameraView:
         """The optical frame in W from the trunk link frame in W."""
         offset = np.array(self._camera_offset)
-        return CameraPose(position_w=trunk_position_w + trunk_rotation_w @ offset,
+        return CameraView(position_w=trunk_position_w + trunk_rotation_w @ offset,
                           rotation_w=trunk_rotation_w @ self._cam_rot_trunk)
 
-    def _cull(self, pose: CameraPose) -> None:
+    def _cull(self, pose: CameraView) -> None:
         cam = self.camera
         eye = pose.position_w
         fwd = pose.rotation_w[:, 2]
@@ -278,7 +278,7 @@ class Scene:
         """The level of detail each terrain tile was last drawn at (index into ``LOD_STRIDES``; -1: hidden)."""
         return list(self._tile_level)
 
-    def render(self, pose: CameraPose) -> Image:
+    def render(self, pose: CameraView) -> Image:
         cam = self.camera
         self._cull(pose)
         eye = pose.position_w
@@ -300,7 +300,7 @@ class Scene:
         segm = np.asarray(seg, dtype=np.int32).reshape(h, w)
         return Image(rgb=rgb, depth_m=depth, segmentation=segm)
 
-    def project(self, pose: CameraPose, points_w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def project(self, pose: CameraView, points_w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Pixels (u, v) of world points through the same pinhole as ``render``; and whether in front."""
         cam = self.camera
         rel = (np.asarray(points_w, dtype=float) - pose.position_w) @ pose.rotation_w

@@ -36,7 +36,7 @@ from sim.messages import (
     Truth,
 )
 from sim.robot_model import JOINT_TRUNK
-from sim.scene import CameraPose, Scene, rotation_to_quaternion
+from sim.scene import CameraView, Scene, rotation_to_quaternion
 from sim.terrain import LocalFrame, Terrain
 
 UNLOADED_FRACTION = 0.02
@@ -287,7 +287,7 @@ class Simulator:
             out.append((origin + rot @ np.asarray(pos), rot @ quat_to_matrix(quat)))
         return out
 
-    def camera_pose_w(self) -> CameraPose:
+    def camera_pose_w(self) -> CameraView:
         ep = self._episode
         if ep.scene is None:
             raise RuntimeError("no scene: reset(..., render=True)")

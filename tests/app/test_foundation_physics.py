@@ -13,7 +13,18 @@ from autoski.foundation.physics import GRAVITY_MPS2, penetration_depth_m
 from autoski.foundation.records import SnowConfig
 from control.inverse_model import ski_penetration_m
 from control.zmp import lateral_gravity
+from perception.messages import (
+    GateColor,
+    GateTrack,
+    ObstacleEstimate,
+    ObstacleKind,
+    PerceptionMode,
+    Pose2D,
+    TrackList,
+    TrackStatus,
+)
 from planning.limits import nominal_depth_m
+from planning.messages import PlannerInput
 from sim.interaction import InteractionParams, SkiContact, turn_curvature
 
 CFG = Config()
@@ -43,4 +54,15 @@ def test_one_gravity_and_one_footprint() -> None:
     assert lateral_gravity(0.0) == (0.0, GRAVITY_MPS2)
     half = CFG.robot.footprint_half_width_m(CFG.ski)
     assert half == (CFG.robot.leg_spacing_m + CFG.ski.waist_width_m) / 2.0
-    assert build_planner(CFG).half_width_m == half
+    # the planner grows an obstacle by the same half-width (and its margin) as the simulator's footprint
+    planner = build_planner(CFG)
+    rock = ObstacleEstimate(obstacle_id=0, kind=ObstacleKind.ROCK, center_w_m=(20.0, 3.0), radius_m=0.5, hits=3,
+                            last_seen_s=0.0)
+    gate = GateTrack(track_id=0, color=GateColor.RED, status=TrackStatus.CONFIRMED, center_w_m=(30.0, 0.0),
+                     width_m=4.0, cov_w=((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.01)), hits=5, misses=0,
+                     first_seen_s=0.0, last_seen_s=0.0)
+    planner.step(PlannerInput(t_s=0.0, odometry_w=Pose2D(5.0, 0.0, 0.0), speed_mps=4.0,
+                              tracks=TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=(gate,),
+                                               obstacles=(rock,))))
+    (keepout,) = planner.keepouts
+    assert keepout.radius_m == 0.5 + half + CFG.planner.obstacle_margin_m

@@ -31,7 +31,7 @@ from autoski.runner import Driver, DriverInfo
 from perception.augment import KINDS, augment
 from perception.dataset import Dataset, Frame
 from perception.detector import GateDetector
-from perception.labels import camera_pose_s, obstacle_truths, skier_pose
+from perception.label_truth import camera_pose_s, obstacle_truths, skier_pose
 from perception.messages import Pose2D, TrackList, TrackStatus
 from perception.metrics import (
     ConfirmationStatus,
