@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
-from cv2.typing import MatLike
+from cv2.typing import MatLike, Moments
 
 from autoski.foundation.records import GateGeometryConfig
 from perception.camera import FrameGeometry, PinholeCamera
@@ -65,11 +65,11 @@ from perception.messages import (
     PoleSide,
     RangeSource,
     Vec2,
+    Vec3,
 )
 
 U8Image = npt.NDArray[np.uint8]  # frames given to the detector
 
-_KERNEL2 = np.ones((2, 2), np.uint8)
 _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL5 = np.ones((5, 5), np.uint8)
 _ZERO3 = np.zeros(3, np.uint8)
@@ -104,11 +104,6 @@ class _Panel:
     range_m: float  # horizontal distance from the S origin to the panel centre
 
 
-def _open2(mask: MatLike) -> MatLike:
-    """2x2 opening without the one-pixel shift of ``cv2.morphologyEx`` with an even kernel."""
-    return cv2.dilate(cv2.erode(mask, _KERNEL2, anchor=(0, 0)), _KERNEL2, anchor=(1, 1))
-
-
 def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
     """255 where lo <= hue <= hi: two single-channel thresholds (half the cost of ``cv2.inRange``)."""
     if lo <= 0:
@@ -127,6 +122,99 @@ def _cov_along_across(dx: float, dy: float, sigma_along: float, sigma_across: fl
     a2, b2 = sigma_along * sigma_along, sigma_across * sigma_across
     xy = (a2 - b2) * c * s
     return ((a2 * c * c + b2 * s * s, xy), (xy, a2 * s * s + b2 * c * c))
+
+
+IndexArray = npt.NDArray[np.intp]  # pixel indices (np.nonzero)
+
+
+@dataclass(slots=True)
+class _Blob:
+    """A half-resolution gate-colour blob's bounding box, and whether it may be cut or hidden at a side."""
+
+    x: int
+    y: int
+    w: int
+    h: int
+    touches_left: bool  # touches the left image border
+    touches_right: bool
+    touches_lr: bool  # either, or beside a bigger blob of the other colour
+
+
+@dataclass(slots=True)
+class _ImageAxes:
+    """The image of the vertical (``up_s``) at a pixel: unit "up" (du, dv) and "right" (nu, nv) = (-dv, du)."""
+
+    g: float  # pixels per metre along up, 1 m along the ray (the scale of the range from a size)
+    du: float
+    dv: float
+    nu: float
+    nv: float
+
+
+@dataclass(slots=True)
+class _Appendage:
+    """A near panel's pole, split off its blob by an opening."""
+
+    core: MatLike  # the blob's half-resolution mask, without the pole where one was split off
+    side: PoleSide  # UNKNOWN: none seen
+    base_u: float  # the pole's foot pixel at full resolution (nan: none seen)
+    base_v: float
+
+
+@dataclass(slots=True)
+class _Extent:
+    """An obstacle blob's extent along the image of the vertical and across it, at full resolution."""
+
+    height_px: float
+    width_px: float
+    foot: Vec3  # the ray to the middle of its foot
+    tan_f: float  # depression below the horizontal of the foot's ray
+    tan_t: float  # and of the apex's
+    w_ang: float  # the angle across the blob at its foot (chord of unit rays)
+
+
+@dataclass(slots=True)
+class _ObstacleRange:
+    """Where an obstacle stands: horizontal distance from the camera along a horizontal unit direction."""
+
+    d_size: float  # the distance from the apparent size alone
+    d_m: float  # the fused distance
+    sigma_m: float
+    radius_m: float
+    hx: float  # unit horizontal direction of the foot's ray
+    hy: float
+
+
+def _image_axes(geo: FrameGeometry, ray: Vec3) -> _ImageAxes | None:
+    """The image of the vertical where ``ray`` points (None where it degenerates to a point)."""
+    gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], *geo.up)
+    g = math.hypot(gu, gv)
+    if g < 1e-9:
+        return None
+    du, dv = gu / g, gv / g
+    return _ImageAxes(g, du, dv, -dv, du)
+
+
+def _obstacle_extent(geo: FrameGeometry, axes: _ImageAxes, xs: IndexArray, ys: IndexArray, x0: int,
+                     y0: int) -> _Extent:
+    """The extent of the pixels (``xs`` + x0, ``ys`` + y0) along "up" (d) and "right" (n), and the rays to its
+    foot, apex and the sides of its foot."""
+    du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
+    sd = (xs + x0) * du + (ys + y0) * dv  # along "up"
+    sn = (xs + x0) * nu + (ys + y0) * nv  # along "right"
+    foot_d, top_d = float(sd.min()) - 0.5, float(sd.max()) + 0.5
+    left_n, right_n = float(sn.min()) - 0.5, float(sn.max()) + 0.5
+    mid_n = 0.5 * (left_n + right_n)
+    foot = geo.ray(mid_n * nu + foot_d * du, mid_n * nv + foot_d * dv)
+    top = geo.ray(mid_n * nu + top_d * du, mid_n * nv + top_d * dv)
+    side_l = geo.ray(left_n * nu + foot_d * du, left_n * nv + foot_d * dv)
+    side_r = geo.ray(right_n * nu + foot_d * du, right_n * nv + foot_d * dv)
+    up = geo.up
+    sf = foot[0] * up[0] + foot[1] * up[1] + foot[2] * up[2]  # sines of the rays' elevations
+    st = top[0] * up[0] + top[1] * up[1] + top[2] * up[2]
+    return _Extent(height_px=top_d - foot_d, width_px=right_n - left_n, foot=foot,
+                   tan_f=-sf / math.sqrt(max(1e-12, 1.0 - sf * sf)), tan_t=-st / math.sqrt(max(1e-12, 1.0 - st * st)),
+                   w_ang=math.dist(side_l, side_r))
 
 
 class GateDetector:
@@ -209,12 +297,56 @@ class GateDetector:
                image: U8Image, geo: FrameGeometry) -> _Panel | None:
         """One half-resolution blob to a panel measured at full resolution, or None (reason in ``rejections``)."""
         cfg = self.cfg
-        x, y, w, h = cv2.boundingRect(cnt)
-        if 4 * w * h < cfg.min_panel_area_px:
+        blob = self._panel_blob(cnt, mask, other)
+        if isinstance(blob, str):
+            return self._reject(blob)
+        x, y, w, h = blob.x, blob.y, blob.w, blob.h
+        # the image of the S vertical at the blob
+        ray = geo.ray(2.0 * x + w - 0.5, 2.0 * y + h - 0.5)
+        if ray[2] < -0.9:
+            return self._reject("coarse elevation")  # looks steeply down at the snow
+        axes = _image_axes(geo, ray)
+        if axes is None:
+            return self._reject("vertical")
+        core = mask[y:y + h, x:x + w]
+        if cv2.countNonZero(core) < 2:
             return self._reject("area")
+        pole = self._pole_appendage(core, blob, axes)
+        # coarse geometry from the half-resolution blob: drop pole fragments, far blobs and skier-like
+        # distractors before the full-resolution measurement
+        mc = cv2.moments(pole.core, True)
+        coarse = mc["m00"] >= 4
+        if coarse:
+            reason = self._coarse_rejection(mc, blob, axes, image, geo)
+            if reason is not None:
+                return self._reject(reason)
+        measured = self._measure(color, image, pole.core, x, y, axes.du, axes.dv, axes.nu, axes.nv)
+        if measured is None:
+            return self._reject("measure")
+        u, v, h_px, a, _b, _area = measured
+        if not blob.touches_lr:
+            aspect = h_px / a
+            if not cfg.min_aspect <= aspect <= cfg.max_aspect:
+                return self._reject("shape")
+        elif h_px / a < 0.5 * cfg.min_aspect:
+            return self._reject("shape (cut)")
+        ray = geo.ray(u, v)
+        ranged = self._panel_range(geo, ray, axes, u, v, h_px, a, pole, image, check_dark=not coarse)
+        if isinstance(ranged, str):
+            return self._reject(ranged)
+        lam, sig, range_source = ranged
+        panel = self._panel_on_snow(color, blob, axes, pole, measured, ray, lam, sig, range_source, geo)
+        return self._reject(panel) if isinstance(panel, str) else panel
+
+    def _panel_blob(self, cnt: MatLike, mask: MatLike, other: MatLike) -> _Blob | str:
+        """The blob's box and sides, or why it is no panel: too small, or cut at the top or bottom (height
+        unknown)."""
+        x, y, w, h = cv2.boundingRect(cnt)
+        if 4 * w * h < self.cfg.min_panel_area_px:
+            return "area"
         Hs, Ws = mask.shape
         if y <= 0 or y + h >= Hs:
-            return self._reject("cut top/bottom")  # cut at the top or bottom: height unknown
+            return "cut top/bottom"
         touches_left, touches_right = x <= 0, x + w >= Ws
         # a panel of the other colour right beside it may hide part of it: then, like a panel cut by the image
         # border, it only vouches for its partner's side
@@ -223,21 +355,13 @@ class GateDetector:
             r = max(w, h)  # the neighbour hides it if it is the bigger (nearer) one
             near = cv2.countNonZero(other[max(0, y - r):y + h + r, max(0, x - r):x + w + r])
             occluded = near > cv2.countNonZero(mask[y:y + h, x:x + w])
-        touches_lr = touches_left or touches_right or occluded
-        # the image of the S vertical at the blob
-        ray = geo.ray(2.0 * x + w - 0.5, 2.0 * y + h - 0.5)
-        if ray[2] < -0.9:
-            return self._reject("coarse elevation")  # looks steeply down at the snow
-        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], *geo.up)
-        g = math.hypot(gu, gv)
-        if g < 1e-9:
-            return self._reject("vertical")
-        du, dv = gu / g, gv / g  # "up" in the image
-        nu, nv = -dv, du  # "right" in the image
-        core = mask[y:y + h, x:x + w]
-        if cv2.countNonZero(core) < 2:
-            return self._reject("area")
-        # a near panel carries its pole as a thin appendage: an opening splits it off
+        return _Blob(x, y, w, h, touches_left, touches_right, touches_left or touches_right or occluded)
+
+    def _pole_appendage(self, core: MatLike, blob: _Blob, axes: _ImageAxes) -> _Appendage:
+        """A near panel carries its pole as a thin appendage: an opening splits it off (the core keeps the
+        rest), and a pole reaching well below the panel, off to one side, gives the side and its foot pixel."""
+        x, y, w, h = blob.x, blob.y, blob.w, blob.h
+        du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
         pole_side, base_u, base_v = PoleSide.UNKNOWN, math.nan, math.nan
         k = int(0.22 * math.sqrt(w * h)) | 1  # odd: an even kernel would shift the patch
         if k >= 3:
@@ -260,62 +384,81 @@ class GateDetector:
                 if float(down[i]) > 1.1 * size and abs(side_off) > 0.2 * size:
                     pole_side = PoleSide.LEFT if side_off < 0 else PoleSide.RIGHT
                     base_u, base_v = 2.0 * (x + float(xs[i])) + 0.5, 2.0 * (y + float(ys[i])) + 1.5
-        # coarse geometry from the half-resolution blob: drop pole fragments, far blobs and skier-like
-        # distractors before the full-resolution measurement
-        mc = cv2.moments(core, True)
-        if mc["m00"] >= 4:
-            cu_, cv2_ = 2.0 * (x + mc["m10"] / mc["m00"]) + 0.5, 2.0 * (y + mc["m01"] / mc["m00"]) + 0.5
-            c_dd = 4.0 * (du * du * mc["mu20"] + 2 * du * dv * mc["mu11"] + dv * dv * mc["mu02"]) / mc["m00"]
-            c_nn = 4.0 * (nu * nu * mc["mu20"] + 2 * nu * nv * mc["mu11"] + nv * nv * mc["mu02"]) / mc["m00"]
-            h_c, a_c = math.sqrt(12.0 * c_dd + 4.0), math.sqrt(12.0 * c_nn + 4.0)
-            if not touches_lr and h_c > 1.3 * cfg.max_aspect * a_c:
-                return self._reject("coarse shape")
-            lam_c, _, _, gap_c = self._ranges(geo, geo.ray(cu_, cv2_), g, h_c, 2.0)
-            if gap_c > 2.0 * cfg.range_consistency or lam_c > 1.15 * cfg.max_range_m:
-                return self._reject("coarse range")
-            if self._dark_below(image, cu_, cv2_, du, dv, h_c, a_c):
-                return self._reject("dark below")
-        measured = self._measure(color, image, core, x, y, du, dv, nu, nv)
-        if measured is None:
-            return self._reject("measure")
-        u, v, h_px, a, b, _area = measured
-        if not touches_lr:
-            aspect = h_px / a
-            if not cfg.min_aspect <= aspect <= cfg.max_aspect:
-                return self._reject("shape")
-        elif h_px / a < 0.5 * cfg.min_aspect:
-            return self._reject("shape (cut)")
-        ray = geo.ray(u, v)
-        lam_s, lam, sig, gap = self._ranges(geo, ray, g, h_px)
+        return _Appendage(core, pole_side, base_u, base_v)
+
+    def _coarse_rejection(self, mc: Moments, blob: _Blob, axes: _ImageAxes, image: U8Image,
+                          geo: FrameGeometry) -> str | None:
+        """Why the half-resolution blob (its moments ``mc``, at least 4 pixels) is no panel, before any
+        full-resolution work: too tall for its width (a pole fragment), a range from its size inconsistent with
+        panel height or too far, or something dark and grey right below it (a skier-like distractor's legs)."""
+        cfg = self.cfg
+        x, y = blob.x, blob.y
+        du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
+        cu_, cv2_ = 2.0 * (x + mc["m10"] / mc["m00"]) + 0.5, 2.0 * (y + mc["m01"] / mc["m00"]) + 0.5
+        c_dd = 4.0 * (du * du * mc["mu20"] + 2 * du * dv * mc["mu11"] + dv * dv * mc["mu02"]) / mc["m00"]
+        c_nn = 4.0 * (nu * nu * mc["mu20"] + 2 * nu * nv * mc["mu11"] + nv * nv * mc["mu02"]) / mc["m00"]
+        h_c, a_c = math.sqrt(12.0 * c_dd + 4.0), math.sqrt(12.0 * c_nn + 4.0)
+        if not blob.touches_lr and h_c > 1.3 * cfg.max_aspect * a_c:
+            return "coarse shape"
+        lam_c, _, _, gap_c = self._ranges(geo, geo.ray(cu_, cv2_), axes.g, h_c, 2.0)
+        if gap_c > 2.0 * cfg.range_consistency or lam_c > 1.15 * cfg.max_range_m:
+            return "coarse range"
+        if self._dark_below(image, cu_, cv2_, du, dv, h_c, a_c):
+            return "dark below"
+        return None
+
+    def _panel_range(self, geo: FrameGeometry, ray: Vec3, axes: _ImageAxes, u: float, v: float, h_px: float,
+                     a_px: float, pole: _Appendage, image: U8Image,
+                     check_dark: bool) -> tuple[float, float, RangeSource] | str:
+        """(range along the centroid ray, its sigma, source): from the panel's height and elevation
+        (``_ranges``), fused with the pole's foot where seen; or why it is no panel: not at panel height (e.g. a
+        skier-like distractor), standing on something dark (``check_dark``: the coarse check did not run), or
+        beyond ``max_range_m``."""
+        cfg = self.cfg
+        lam_s, lam, sig, gap = self._ranges(geo, ray, axes.g, h_px)
         if self.rejections is not None:
             self.rejections.append(f"lam_s={lam_s:.2f} lam={lam:.2f} gap={gap:.2f}")
         if gap > cfg.range_consistency:
-            return self._reject("range inconsistent")  # not a panel at panel height (e.g. a skier-like distractor)
-        if mc["m00"] < 4 and self._dark_below(image, u, v, du, dv, h_px, a):
-            return self._reject("dark below")
+            return "range inconsistent"
+        if check_dark and self._dark_below(image, u, v, axes.du, axes.dv, h_px, a_px):
+            return "dark below"
         range_source = RangeSource.PANEL
-        if pole_side is not PoleSide.UNKNOWN:
-            base_ray = geo.ray(base_u, base_v)
-            lam_b = geo.at_height(base_ray, 0.0)
-            if math.isfinite(lam_b):
-                # the foot's depth predicts the panel's depth; fuse it as a range along the centroid ray
-                zc = (geo.r[2] * ray[0] + geo.r[5] * ray[1] + geo.r[8] * ray[2])
-                zb = (geo.r[2] * base_ray[0] + geo.r[5] * base_ray[1] + geo.r[8] * base_ray[2])
-                lam_from_base = lam_b * zb / zc
-                sin_b = abs(base_ray[2])
-                sig_b = math.hypot(lam_b * lam_b / max(geo.oz, 1e-3) * 2.0 * self._sigma_theta,
-                                   self._terrain_sigma(lam_b) / max(sin_b, 1e-3))
-                w0, w1 = 1.0 / (sig * sig), 1.0 / (sig_b * sig_b)
-                lam = (lam * w0 + lam_from_base * w1) / (w0 + w1)
-                sig = 1.0 / math.sqrt(w0 + w1)
-                range_source = RangeSource.POLE_BASE
+        if pole.side is not PoleSide.UNKNOWN:
+            lam, sig, range_source = self._fuse_pole_base(geo, ray, pole, lam, sig)
         if not lam < cfg.max_range_m:
-            return self._reject("range")
+            return "range"
+        return lam, sig, range_source
+
+    def _fuse_pole_base(self, geo: FrameGeometry, ray: Vec3, pole: _Appendage, lam: float,
+                        sig: float) -> tuple[float, float, RangeSource]:
+        """The range ``lam`` (sigma ``sig``) along the centroid ray fused (inverse variance) with the one the
+        pole's foot on the snow plane predicts (the foot's depth is the panel's), where its ray meets the plane."""
+        base_ray = geo.ray(pole.base_u, pole.base_v)
+        lam_b = geo.at_height(base_ray, 0.0)
+        if not math.isfinite(lam_b):
+            return lam, sig, RangeSource.PANEL
+        zc = (geo.r[2] * ray[0] + geo.r[5] * ray[1] + geo.r[8] * ray[2])
+        zb = (geo.r[2] * base_ray[0] + geo.r[5] * base_ray[1] + geo.r[8] * base_ray[2])
+        lam_from_base = lam_b * zb / zc
+        sin_b = abs(base_ray[2])
+        sig_b = math.hypot(lam_b * lam_b / max(geo.oz, 1e-3) * 2.0 * self._sigma_theta,
+                           self._terrain_sigma(lam_b) / max(sin_b, 1e-3))
+        w0, w1 = 1.0 / (sig * sig), 1.0 / (sig_b * sig_b)
+        return (lam * w0 + lam_from_base * w1) / (w0 + w1), 1.0 / math.sqrt(w0 + w1), RangeSource.POLE_BASE
+
+    def _panel_on_snow(self, color: GateColor, blob: _Blob, axes: _ImageAxes, pole: _Appendage,
+                       measured: tuple[float, float, float, float, float, float], ray: Vec3, lam: float, sig: float,
+                       range_source: RangeSource, geo: FrameGeometry) -> _Panel | str:
+        """The panel at range ``lam`` along ``ray``: its camera depth, the feet of its edges and centre on the
+        snow, its pole's foot pixel (projected from the centre's foot when no pole was seen); "depth" if it
+        stands at or behind the camera."""
+        u, v, h_px, a, b, _area = measured
+        du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
         pc = geo.point(ray, lam)
         zcam = (geo.r[2], geo.r[5], geo.r[8])
         depth = lam * (zcam[0] * ray[0] + zcam[1] * ray[1] + zcam[2] * ray[2])
         if depth <= 0.1:
-            return self._reject("depth")
+            return "depth"
         eu = 0.5 * (a * nu + b * du)
         ev = 0.5 * (a * nv + b * dv)
         ch = self._center_height
@@ -323,15 +466,18 @@ class GateDetector:
         ground_right = self._edge_ground(geo, u + eu, v + ev, depth, zcam, ch)
         foot = geo.foot(pc[0], pc[1], pc[2], ch)
         ground_center = geo.level(*foot)
-        if pole_side is PoleSide.UNKNOWN:
+        if pole.side is PoleSide.UNKNOWN:
             bu_, bv_, _ = geo.project(*foot)
             base_px = (bu_, bv_)
         else:
-            base_px = (base_u, base_v)
+            base_px = (pole.base_u, pole.base_v)
+        x, y, w, h = blob.x, blob.y, blob.w, blob.h
         box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
-        return _Panel(color, u, v, nu, nv, eu, ev, h_px, box, touches_lr, touches_left, touches_right, lam, sig,
-                      depth, ground_left, ground_right, ground_center, pole_side, base_px, range_source,
-                      math.hypot(*ground_center))
+        return _Panel(color=color, u=u, v=v, nu=nu, nv=nv, eu=eu, ev=ev, h_px=h_px, box=box,
+                      touches_lr=blob.touches_lr, touches_left=blob.touches_left, touches_right=blob.touches_right,
+                      lam=lam, sigma_lam=sig, depth=depth, ground_left=ground_left, ground_right=ground_right,
+                      ground_center=ground_center, pole_side=pole.side, base_px=base_px, range_source=range_source,
+                      range_m=math.hypot(*ground_center))
 
     def _measure(self, color: GateColor, image: U8Image, core: MatLike, x: int, y: int, du: float, dv: float,
                  nu: float, nv: float) -> tuple[float, float, float, float, float, float] | None:
@@ -569,26 +715,52 @@ class GateDetector:
 
     def _obstacle(self, kind: ObstacleKind, cnt: MatLike, mask: MatLike, colored: MatLike, image: U8Image,
                   geo: FrameGeometry) -> ObstacleDetection | None:
+        """One half-resolution blob of ``kind``'s colour to an obstacle on the snow, or None."""
         cfg = self.cfg
         x, y, w, h = cv2.boundingRect(cnt)
-        Hs, Ws = colored.shape
-        if 4 * w * h < cfg.min_obstacle_area_px or y + h >= Hs:
-            return None  # too small, or its foot is below the image
-        if cv2.contourArea(cnt) * 4 < 0.5 * cfg.min_obstacle_area_px:
+        if not self._obstacle_blob_ok(kind, cnt, colored, x, y, w, h, geo):
             return None
-        if kind is ObstacleKind.ROCK and y >= 2 and cv2.countNonZero(colored[y - 2:y, x:x + w]):
-            return None  # a gate colour right on top: a skier-like distractor's legs (checked again below)
-        if not geo.at_height(geo.ray(2.0 * x + w, 2.0 * (y + h) - 0.5), 0.0) < cfg.max_range_m:
-            return None  # the foot is not on the snow within range
         cu, cv_ = 2.0 * x + w, 2.0 * y + h  # full-resolution box centre
-        ray = geo.ray(cu, cv_)
-        gu, gv = geo.image_direction(geo.ox + ray[0], geo.oy + ray[1], geo.oz + ray[2], *geo.up)
-        g = math.hypot(gu, gv)
-        if g < 1e-9:
+        axes = _image_axes(geo, geo.ray(cu, cv_))
+        if axes is None:
             return None
-        du, dv = gu / g, gv / g
-        nu, nv = -dv, du
-        # the blob's extent along the image of the vertical (d) and across it (n), at full resolution
+        pixels = self._obstacle_pixels(kind, mask, image, x, y, w, h)
+        if pixels is None:
+            return None
+        ext = _obstacle_extent(geo, axes, *pixels)
+        size_h = cfg.obstacle_height_m if kind is ObstacleKind.ROCK else cfg.tree_height_m
+        rng = self._obstacle_range(ext, size_h, geo)
+        if rng is None or not 0.0 < rng.d_m < cfg.max_range_m:
+            return None
+        if not self._obstacle_plausible(kind, ext, rng, cu, cv_, axes, colored):
+            return None
+        d_cam, radius = rng.d_m, rng.radius_m
+        ox, oy = geo.level(geo.ox, geo.oy, geo.oz)
+        cx, cy = ox + d_cam * rng.hx, oy + d_cam * rng.hy
+        across = max(cfg.lateral_sigma_m, 2.0 * d_cam * self._sigma_theta) + 0.3 * radius
+        box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
+        return ObstacleDetection(kind=kind, box_px=box, ground_s_m=(cx, cy), radius_m=radius,
+                                 cov_s_m2=_cov_along_across(rng.hx, rng.hy, rng.sigma_m + 0.3 * radius, across),
+                                 range_m=math.hypot(cx, cy))
+
+    def _obstacle_blob_ok(self, kind: ObstacleKind, cnt: MatLike, colored: MatLike, x: int, y: int, w: int, h: int,
+                          geo: FrameGeometry) -> bool:
+        """Whether the blob (box x, y, w, h) is big enough, its foot inside the image and on the snow within
+        range, and, for a rock, no gate colour right on top (a skier-like distractor's legs; checked again in
+        ``_obstacle_plausible``)."""
+        cfg = self.cfg
+        if 4 * w * h < cfg.min_obstacle_area_px or y + h >= colored.shape[0]:
+            return False  # too small, or its foot is below the image
+        if cv2.contourArea(cnt) * 4 < 0.5 * cfg.min_obstacle_area_px:
+            return False
+        if kind is ObstacleKind.ROCK and y >= 2 and cv2.countNonZero(colored[y - 2:y, x:x + w]):
+            return False
+        return bool(geo.at_height(geo.ray(2.0 * x + w, 2.0 * (y + h) - 0.5), 0.0) < cfg.max_range_m)
+
+    def _obstacle_pixels(self, kind: ObstacleKind, mask: MatLike, image: U8Image, x: int, y: int, w: int,
+                         h: int) -> tuple[IndexArray, IndexArray, int, int] | None:
+        """(columns, rows, patch left, patch top): the blob's own full-resolution pixels of ``kind``'s colour in
+        a patch around its box; None if fewer than 3."""
         H, W = image.shape[:2]
         x0, y0 = max(0, 2 * x - 2), max(0, 2 * y - 2)
         x1, y1 = min(W, 2 * (x + w) + 2), min(H, 2 * (y + h) + 2)
@@ -601,34 +773,26 @@ class GateDetector:
         ys, xs = np.nonzero(cv2.bitwise_and(sel, own))
         if ys.size < 3:
             return None
-        sd = (xs + x0) * du + (ys + y0) * dv  # along "up"
-        sn = (xs + x0) * nu + (ys + y0) * nv  # along "right"
-        foot_d, top_d = float(sd.min()) - 0.5, float(sd.max()) + 0.5
-        left_n, right_n = float(sn.min()) - 0.5, float(sn.max()) + 0.5
-        mid_n = 0.5 * (left_n + right_n)
-        height_px, width_px = top_d - foot_d, right_n - left_n
-        foot = geo.ray(mid_n * nu + foot_d * du, mid_n * nv + foot_d * dv)
-        top = geo.ray(mid_n * nu + top_d * du, mid_n * nv + top_d * dv)
-        side_l = geo.ray(left_n * nu + foot_d * du, left_n * nv + foot_d * dv)
-        side_r = geo.ray(right_n * nu + foot_d * du, right_n * nv + foot_d * dv)
-        up = geo.up
-        sf = foot[0] * up[0] + foot[1] * up[1] + foot[2] * up[2]  # sines of the rays' elevations
-        st = top[0] * up[0] + top[1] * up[1] + top[2] * up[2]
-        tan_f = -sf / math.sqrt(max(1e-12, 1.0 - sf * sf))  # depressions below the horizontal
-        tan_t = -st / math.sqrt(max(1e-12, 1.0 - st * st))
-        w_ang = math.dist(side_l, side_r)  # the angle across the blob (chord of unit rays)
+        return xs, ys, x0, y0
+
+    def _obstacle_range(self, ext: _Extent, size_h: float, geo: FrameGeometry) -> _ObstacleRange | None:
+        """The distance from the apparent size of a dome or cone ``size_h`` tall, fused with the foot on the snow
+        plane, which wins when the size is the outlier; the radius from the width. None where the size gives no
+        distance or the foot's ray is vertical."""
+        cfg = self.cfg
+        tan_f, tan_t, w_ang = ext.tan_f, ext.tan_t, ext.w_ang
         # range from the apparent size, whatever the snow's height there: a dome or cone of height H and radius
         # r at horizontal distance D has its foot (the front of its base) at D - r and its apex at D, so with the
         # camera c above its base, (D - r) tan_f = c and D tan_t = c - H; with 2 r = w_ang D,
         # D = H / (tan_f - tan_t - w_ang tan_f / 2)
-        size_h = cfg.obstacle_height_m if kind is ObstacleKind.ROCK else cfg.tree_height_m
         den = tan_f - tan_t - 0.5 * w_ang * tan_f
         if not (den > 1e-6 and tan_f > 0.0):
             return None
         d_size = size_h / den
         # pixel noise at both ends, and the shape (heights vary) at 8 %
-        sig_size = d_size * math.hypot(1.5 * cfg.pixel_sigma_px * 2.0 / max(height_px, 1.0), 0.08)
+        sig_size = d_size * math.hypot(1.5 * cfg.pixel_sigma_px * 2.0 / max(ext.height_px, 1.0), 0.08)
         # the foot back-projected onto the local snow plane, off by the snow's height there
+        foot = ext.foot
         lam_f = geo.at_height(foot, 0.0)
         fh = geo.level(foot[0], foot[1], foot[2])
         fhn = math.hypot(*fh)
@@ -650,25 +814,24 @@ class GateDetector:
                 d_cam = (d_size * w0 + d_plane * w1) / (w0 + w1)
                 sig = 1.0 / math.sqrt(w0 + w1)
             radius = 0.5 * w_ang * d_cam
-        if not 0.0 < d_cam < cfg.max_range_m:
-            return None
-        width_m = 2.0 * radius
+        return _ObstacleRange(d_size=d_size, d_m=d_cam, sigma_m=sig, radius_m=radius, hx=hx, hy=hy)
+
+    def _obstacle_plausible(self, kind: ObstacleKind, ext: _Extent, rng: _ObstacleRange, cu: float, cv_: float,
+                            axes: _ImageAxes, colored: MatLike) -> bool:
+        """Whether the size fits ``kind``: a rock 0.15-4 m wide, squat, with no gate colour above it (a skier-like
+        distractor's legs under its jacket); a tree 0.2-5 m wide."""
+        cfg = self.cfg
+        height_px, width_px = ext.height_px, ext.width_px
+        width_m = 2.0 * rng.radius_m
         if self.rejections is not None:
-            self.rejections.append(f"{kind.value} d_size={d_size:.2f} d={d_cam:.2f} w={width_m:.2f} "
+            self.rejections.append(f"{kind.value} d_size={rng.d_size:.2f} d={rng.d_m:.2f} w={width_m:.2f} "
                                    f"aspect={height_px / width_px:.2f}")
-        if kind is ObstacleKind.ROCK:
-            if not (0.15 <= width_m <= 4.0 and height_px <= cfg.rock_max_aspect * width_px):
-                return None
-            # a dark part under a gate colour is a skier-like distractor's legs, not a rock
-            tu, tv = int(0.5 * (cu + du * (0.5 * height_px + 3.0))), int(0.5 * (cv_ + dv * (0.5 * height_px + 3.0)))
-            if 0 <= tv < Hs and 0 <= tu < Ws and colored[max(0, tv - 1):tv + 2, max(0, tu - 1):tu + 2].any():
-                return None
-        elif not 0.2 <= width_m <= 5.0:
-            return None
-        ox, oy = geo.level(geo.ox, geo.oy, geo.oz)
-        cx, cy = ox + d_cam * hx, oy + d_cam * hy
-        across = max(cfg.lateral_sigma_m, 2.0 * d_cam * self._sigma_theta) + 0.3 * radius
-        box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
-        return ObstacleDetection(kind=kind, box_px=box, ground_s_m=(cx, cy), radius_m=radius,
-                                 cov_s_m2=_cov_along_across(hx, hy, sig + 0.3 * radius, across),
-                                 range_m=math.hypot(cx, cy))
+        if kind is not ObstacleKind.ROCK:
+            return 0.2 <= width_m <= 5.0
+        if not (0.15 <= width_m <= 4.0 and height_px <= cfg.rock_max_aspect * width_px):
+            return False
+        # a dark part under a gate colour is a skier-like distractor's legs, not a rock
+        du, dv = axes.du, axes.dv
+        tu, tv = int(0.5 * (cu + du * (0.5 * height_px + 3.0))), int(0.5 * (cv_ + dv * (0.5 * height_px + 3.0)))
+        Hs, Ws = colored.shape
+        return not (0 <= tv < Hs and 0 <= tu < Ws and colored[max(0, tv - 1):tv + 2, max(0, tu - 1):tu + 2].any())

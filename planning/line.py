@@ -103,10 +103,13 @@ class LineSettings:
 
     @staticmethod
     def from_config(pc: PlannerConfig) -> LineSettings:
-        return LineSettings(pc.grid_step_m, pc.curvature_rate_weight_m2, pc.max_slope_deg, pc.max_obstacles,
-                            pc.side_hysteresis, pc.curvature_excess_weight, pc.max_horizon_m, pc.passage_weight_1pm3,
-                            pc.min_window_margin_m, pc.end_heading_weight_1pm, pc.side_commit_tolerance_m,
-                            pc.expected_gate_weight)
+        return LineSettings(step_m=pc.grid_step_m, curvature_rate_weight_m2=pc.curvature_rate_weight_m2,
+                            max_slope_deg=pc.max_slope_deg, max_obstacles=pc.max_obstacles,
+                            side_hysteresis=pc.side_hysteresis, curvature_excess_weight=pc.curvature_excess_weight,
+                            max_horizon_m=pc.max_horizon_m, passage_weight_1pm3=pc.passage_weight_1pm3,
+                            min_window_margin_m=pc.min_window_margin_m,
+                            end_heading_weight_1pm=pc.end_heading_weight_1pm,
+                            commit_tolerance_m=pc.side_commit_tolerance_m, expected_gate_weight=pc.expected_gate_weight)
 
 
 @dataclass(frozen=True)
@@ -285,7 +288,8 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
     d = xs - start.x_m
     straight = y0 + s0 * d
     reach = 0.5 * reach_kappa_1pm * sec3 * d * d
-    return _Problem(xs, fixed, P, b, const, lo, hi, straight - reach, straight + reach, window_nodes)
+    return _Problem(xs=xs, fixed=fixed, P=P, b=b, const=const, lo=lo, hi=hi, reach_lo=straight - reach,
+                    reach_hi=straight + reach, window_nodes=window_nodes)
 
 
 def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
@@ -325,96 +329,117 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
 def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
                settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float, prev: dict[int, int],
                committed: dict[int, int], dropped_gate_id: int) -> PlannedLine:
-    pr = _problem(start, windows, x_end_m, settings, reach_kappa_1pm)
-    xs, fixed, P, b = pr.xs, pr.fixed, pr.P, pr.b
-    h = settings.step_m
-    H = 2.0 * P[FIXED_NODES:, FIXED_NODES:]
-    c = 2.0 * (P[FIXED_NODES:, :FIXED_NODES] @ fixed - b[FIXED_NODES:])
-    qp = BoxQP(H, c, HESSIAN_HALF_BANDWIDTH)  # one factorisation, shared by the side combinations
-    bound = kappa_bound(xs)
-    relevant = [d for d in keepouts
-                if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
-    disc_data = {d.obstacle_id: _disc_bounds(xs, h, d) for d in relevant}
-    # a side chosen before is sticky only up to the last gate in view, or the gate expected after it (beyond
-    # that the line is a guess: the gate after may call for the other side)
-    committed_x = windows[-1].x_m if windows else -math.inf
-    sticky = {d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}
-    no_disc = np.zeros(xs.shape[0], dtype=bool)  # nodes bounded by a disc, before any is (never written)
+    """The unobstructed line if it needs no side of any disc; else the best line of the search that keeps the
+    ``committed`` sides, and only if that finds no line clear within ``commit_tolerance_m``, of the search over
+    every side."""
+    lattice = _lattice(start, windows, keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm, prev,
+                       dropped_gate_id)
+    base, unsided = lattice.solve({})
+    if base is None:  # the windows alone are inconsistent (cannot happen for windows at distinct x)
+        return _straight_line(lattice.problem.xs, lattice.problem.fixed, settings.step_m, dropped_gate_id)
+    if not unsided:
+        return base
+    lock = {k: s for k, s in committed.items() if k in lattice.discs}
+    best, fallback = lattice.search(unsided, lock)
+    if best is None and lock and (fallback is None
+                                  or fallback.min_keepout_margin_m < -settings.commit_tolerance_m):
+        best, fallback_free = lattice.search(unsided, {})
+        if fallback is None or (fallback_free is not None
+                                and fallback_free.min_keepout_margin_m > fallback.min_keepout_margin_m):
+            fallback = fallback_free
+    if best is not None:
+        return best
+    return fallback if fallback is not None else base
 
-    solved: dict[tuple[tuple[int, int], ...], tuple[PlannedLine | None, list[int]]] = {}
 
-    def solve(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
+# ------------------------------------------------------------------------------------------ the side lattice
+
+BoolArray = npt.NDArray[np.bool_]
+DiscBounds = tuple[BoolArray, FloatArray]  # ``_disc_bounds``: the nodes a disc constrains, their least offset
+SidesKey = tuple[tuple[int, int], ...]  # a side combination as ``tuple(sides.items())``
+
+
+@dataclass
+class _Lattice:
+    """The side combinations of one planning problem: each solved once (the searches with and without the
+    committed sides meet), all on one factorisation of the QP."""
+
+    start: LineStart
+    settings: LineSettings
+    problem: _Problem
+    qp: BoxQP
+    bound: FloatArray  # the curvature the line should stay within at the nodes
+    relevant: list[KeepOut]  # the discs over the grid
+    discs: dict[int, DiscBounds]  # their node bounds, by obstacle id
+    sticky: set[int]  # the obstacles whose side chosen before (``prev``) holds with ``side_hysteresis``
+    prev: dict[int, int]
+    dropped_gate_id: int
+    no_disc: BoolArray  # nodes bounded by a disc, before any is (never written: compared by identity)
+    solved: dict[SidesKey, tuple[PlannedLine | None, list[int]]]  # the combinations solved so far
+
+    def solve(self, sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
         """(the line on these sides, None if their bounds are inconsistent; the discs without a side whose node
-        bounds it breaks on both sides); each combination is solved once (the searches with and without the
-        committed sides meet)."""
+        bounds it breaks on both sides), each combination computed once."""
         key = tuple(sides.items())
-        known = solved.get(key)
+        known = self.solved.get(key)
         if known is None:
-            known = solved[key] = compute(sides)
+            known = self.solved[key] = self._compute(sides)
         return known[0], list(known[1])
 
-    def compute(sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
-        lo, hi = pr.lo, pr.hi
-        by_disc_lo = by_disc_hi = no_disc
-        for d in relevant:
-            side = sides.get(d.obstacle_id)
-            if side is None:
-                continue
-            mask, half = disc_data[d.obstacle_id]
-            oy = d.center_w_m[1]
-            if side > 0:
-                need = np.where(mask, oy + half, -BIG_M)
-                by_disc_lo = by_disc_lo | (need > lo)
-                lo = np.maximum(lo, need)
-            else:
-                need = np.where(mask, oy - half, BIG_M)
-                by_disc_hi = by_disc_hi | (need < hi)
-                hi = np.minimum(hi, need)
+    def _compute(self, sides: dict[int, int]) -> tuple[PlannedLine | None, list[int]]:
+        """The QP optimum within the windows and the sided discs' node bounds (relaxed to the reach envelope),
+        scored, and measured against every disc."""
+        pr = self.problem
+        lo, hi, by_disc_lo, by_disc_hi = _side_bounds(pr.lo, pr.hi, self.relevant, self.discs, sides, self.no_disc)
         relax_lo = lo > pr.reach_hi
         relax_hi = hi < pr.reach_lo
         lo = np.where(relax_lo, pr.reach_hi, lo)
         hi = np.where(relax_hi, pr.reach_lo, hi)
-        res = qp.solve(lo[FIXED_NODES:], hi[FIXED_NODES:])
+        res = self.qp.solve(lo[FIXED_NODES:], hi[FIXED_NODES:])
         if res.status is QPStatus.INFEASIBLE:
             return None, []
-        y = np.concatenate([fixed, res.x])
-        cost = max(float(y @ P @ y - 2.0 * b @ y) + pr.const, 0.0)
-        kappa, slope = _curvature(y, h, start.kappa_1pm)
-        excess = np.maximum(np.abs(kappa) - bound, 0.0)
-        cost += settings.curvature_excess_weight * float(excess @ excess) * h
-        if any(prev.get(k, s) != s for k, s in sides.items() if k in sticky):
-            cost *= 1.0 + settings.side_hysteresis
-        margins = {d.obstacle_id: polyline_margin_m(xs, y, d.center_w_m, d.radius_m) for d in relevant}
+        y = np.concatenate([pr.fixed, res.x])
+        cost, kappa, slope = self._score(y, sides)
+        margins = {d.obstacle_id: polyline_margin_m(pr.xs, y, d.center_w_m, d.radius_m) for d in self.relevant}
         hit = [k for k, m in margins.items() if m < -CLEARANCE_TOLERANCE_M]
         # a disc without a side needs one unless the line meets one side's node bounds already: a line that
         # clears the disc itself but not the bounds would jump by the bounds' inflation once it is given a side
-        unsided = [d.obstacle_id for d in relevant if d.obstacle_id not in sides
-                   and not _meets_a_side(y, d.center_w_m[1], *disc_data[d.obstacle_id])]
+        unsided = [d.obstacle_id for d in self.relevant if d.obstacle_id not in sides
+                   and not _meets_a_side(y, d.center_w_m[1], *self.discs[d.obstacle_id])]
         relaxed = relax_lo | relax_hi
         unreachable = (tuple(g for g, nodes in pr.window_nodes.items() if relaxed[nodes].any()) if relaxed.any()
                        else ())
+        no_disc = self.no_disc
         bent = (by_disc_lo is not no_disc or by_disc_hi is not no_disc) and bool(
             ((res.active_lower & by_disc_lo[FIXED_NODES:]) | (res.active_upper & by_disc_hi[FIXED_NODES:])).any())
         status = LineStatus.BENT_BY_OBSTACLE if bent else LineStatus.CLEAR
         if hit:
             status = LineStatus.OBSTACLE_TOO_CLOSE
-        line = PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(), status,
-                           {k: v for k, v in sides.items() if k in sticky}, cost,
-                           min(margins.values()) if margins else math.inf, res.iterations, dropped_gate_id,
-                           unreachable)
+        line = PlannedLine(x0_m=float(pr.xs[0]), step_m=self.settings.step_m, y_m=y.tolist(), slope=slope.tolist(),
+                           kappa_1pm=kappa.tolist(), status=status,
+                           sides={k: v for k, v in sides.items() if k in self.sticky}, cost=cost,
+                           min_keepout_margin_m=min(margins.values()) if margins else math.inf,
+                           qp_iterations=res.iterations, dropped_gate_id=self.dropped_gate_id,
+                           unreachable_gate_ids=unreachable)
         return line, unsided
 
-    base, unsided = solve({})
-    if base is None:  # the windows alone are inconsistent (cannot happen for windows at distinct x)
-        y = fixed[1] + (fixed[1] - fixed[0]) / h * (xs - xs[1])
-        kappa, slope = _curvature(y, h, 0.0)
-        return PlannedLine(float(xs[0]), h, y.tolist(), slope.tolist(), kappa.tolist(),
-                           LineStatus.OBSTACLE_TOO_CLOSE, {}, math.inf, -math.inf, 0, dropped_gate_id)
-    if not unsided:
-        return base
-    def search(lock: dict[int, int]) -> tuple[PlannedLine | None, PlannedLine | None]:
-        """(cheapest clear line, widest-margin line that enters a disc) over the combinations that keep
-        the sides in ``lock``."""
+    def _score(self, y: FloatArray, sides: dict[int, int]) -> tuple[float, FloatArray, FloatArray]:
+        """(J, plus the curvature beyond the bound, times the hysteresis if a sticky side changed; the nodes'
+        curvature and slope)."""
+        pr, settings = self.problem, self.settings
+        h = settings.step_m
+        cost = max(float(y @ pr.P @ y - 2.0 * pr.b @ y) + pr.const, 0.0)
+        kappa, slope = _curvature(y, h, self.start.kappa_1pm)
+        excess = np.maximum(np.abs(kappa) - self.bound, 0.0)
+        cost += settings.curvature_excess_weight * float(excess @ excess) * h
+        if any(self.prev.get(k, s) != s for k, s in sides.items() if k in self.sticky):
+            cost *= 1.0 + settings.side_hysteresis
+        return cost, kappa, slope
+
+    def search(self, unsided: list[int], lock: dict[int, int]) -> tuple[PlannedLine | None, PlannedLine | None]:
+        """(cheapest clear line, widest-margin line that enters a disc) over the combinations that keep the sides
+        in ``lock``: of the discs ``unsided`` (the unobstructed line's), then of those the lines found need too,
+        nearest ``max_obstacles`` of them, for up to three rounds."""
         considered: list[int] = []
         best: PlannedLine | None = None
         fallback: PlannedLine | None = None
@@ -423,13 +448,13 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
             new = [k for k in found if k not in considered]
             if not new:
                 break
-            considered = _nearest([*considered, *new], relevant, settings.max_obstacles)
+            considered = _nearest([*considered, *new], self.relevant, self.settings.max_obstacles)
             found = []
             for combo in product((1, -1), repeat=len(considered)):
                 sides = dict(zip(considered, combo))
                 if any(sides.get(k, s) != s for k, s in lock.items()):
                     continue
-                line, line_unsided = solve(sides)
+                line, line_unsided = self.solve(sides)
                 if line is None:
                     continue
                 found.extend(k for k in line_unsided if k not in found)
@@ -442,17 +467,58 @@ def _best_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Ke
                 break
         return best, fallback
 
-    lock = {k: s for k, s in committed.items() if k in disc_data}
-    best, fallback = search(lock)
-    if best is None and lock and (fallback is None
-                                  or fallback.min_keepout_margin_m < -settings.commit_tolerance_m):
-        best, fallback_free = search({})
-        if fallback is None or (fallback_free is not None
-                                and fallback_free.min_keepout_margin_m > fallback.min_keepout_margin_m):
-            fallback = fallback_free
-    if best is not None:
-        return best
-    return fallback if fallback is not None else base
+
+def _lattice(start: LineStart, windows: list[PassageWindow], keepouts: list[KeepOut], x_end_m: float,
+             settings: LineSettings, kappa_bound: BoundFn, reach_kappa_1pm: float, prev: dict[int, int],
+             dropped_gate_id: int) -> _Lattice:
+    """The problem (``_problem``) with its QP factorised, the discs over the grid with their node bounds, and the
+    obstacles whose earlier side is sticky."""
+    pr = _problem(start, windows, x_end_m, settings, reach_kappa_1pm)
+    xs, P = pr.xs, pr.P
+    H = 2.0 * P[FIXED_NODES:, FIXED_NODES:]
+    c = 2.0 * (P[FIXED_NODES:, :FIXED_NODES] @ pr.fixed - pr.b[FIXED_NODES:])
+    qp = BoxQP(H, c, HESSIAN_HALF_BANDWIDTH)  # one factorisation, shared by the side combinations
+    bound = kappa_bound(xs)
+    relevant = [d for d in keepouts
+                if d.center_w_m[0] + d.radius_m >= xs[1] and d.center_w_m[0] - d.radius_m <= xs[-1]]
+    # a side chosen before is sticky only up to the last gate in view, or the gate expected after it (beyond
+    # that the line is a guess: the gate after may call for the other side)
+    committed_x = windows[-1].x_m if windows else -math.inf
+    return _Lattice(start=start, settings=settings, problem=pr, qp=qp, bound=bound, relevant=relevant,
+                    discs={d.obstacle_id: _disc_bounds(xs, settings.step_m, d) for d in relevant},
+                    sticky={d.obstacle_id for d in relevant if d.center_w_m[0] <= committed_x}, prev=prev,
+                    dropped_gate_id=dropped_gate_id, no_disc=np.zeros(xs.shape[0], dtype=bool), solved={})
+
+
+def _side_bounds(lo: FloatArray, hi: FloatArray, relevant: list[KeepOut], discs: dict[int, DiscBounds],
+                 sides: dict[int, int], no_disc: BoolArray) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+    """(lo, hi) with the node bounds of each disc given a side (+1: above it, -1: below it), and the nodes whose
+    lower and upper bound a disc raised or lowered (``no_disc`` itself where no disc did)."""
+    by_disc_lo = by_disc_hi = no_disc
+    for d in relevant:
+        side = sides.get(d.obstacle_id)
+        if side is None:
+            continue
+        mask, half = discs[d.obstacle_id]
+        oy = d.center_w_m[1]
+        if side > 0:
+            need = np.where(mask, oy + half, -BIG_M)
+            by_disc_lo = by_disc_lo | (need > lo)
+            lo = np.maximum(lo, need)
+        else:
+            need = np.where(mask, oy - half, BIG_M)
+            by_disc_hi = by_disc_hi | (need < hi)
+            hi = np.minimum(hi, need)
+    return lo, hi, by_disc_lo, by_disc_hi
+
+
+def _straight_line(xs: FloatArray, fixed: FloatArray, step_m: float, dropped_gate_id: int) -> PlannedLine:
+    """The straight line on from the two fixed nodes, reported as entering a disc at infinite cost."""
+    y = fixed[1] + (fixed[1] - fixed[0]) / step_m * (xs - xs[1])
+    kappa, slope = _curvature(y, step_m, 0.0)
+    return PlannedLine(x0_m=float(xs[0]), step_m=step_m, y_m=y.tolist(), slope=slope.tolist(), kappa_1pm=kappa.tolist(),
+                       status=LineStatus.OBSTACLE_TOO_CLOSE, sides={}, cost=math.inf, min_keepout_margin_m=-math.inf,
+                       qp_iterations=0, dropped_gate_id=dropped_gate_id)
 
 
 def _meets_a_side(y: FloatArray, center_y_m: float, mask: npt.NDArray[np.bool_], half: FloatArray) -> bool:
