@@ -17,10 +17,8 @@ Usage: python benchmarks/bench_perception.py [--frames N] [--repeats R] [--datas
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,6 +27,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from testmodules import load_test_module
 
 from autoski.config import Config
 from perception.camera import PinholeCamera
@@ -50,14 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _synth() -> ModuleType:
-    path = ROOT / "tests" / "perception" / "synth.py"
-    spec = importlib.util.spec_from_file_location("perception_synth", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["perception_synth"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_test_module("perception/synth.py", "perception_synth")
 
 
 def bench_detector(cfg: Config, n_frames: int, repeats: int, clutter: bool) -> dict[str, Any]:

@@ -11,15 +11,13 @@ timed. Prints one JSON object: the median, percentiles and the medians of ticks 
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
 import statistics
-import sys
 import time
-from pathlib import Path
-from types import ModuleType
+
+from testmodules import load_test_module
 
 from autoski.autonomy import build_planner
 from autoski.config import Config
@@ -30,26 +28,13 @@ from perception.messages import (
 from planning import PlannerInput
 from sim.course import Course, GeneratorSpec, generate_course
 
-ROOT = Path(__file__).resolve().parents[1]
-
 SEEDS = (1, 2, 3)  # 1, 2 and 0 obstacles
 REPEATS = 3
 
 
-def _loop() -> ModuleType:
-    """The kinematic planner loop of the planning tests (``tests/planning/planning_loop.py``): the track lists an
-    oracle with a 25 m, +-40 deg view hands the planner, and the speed profile."""
-    path = ROOT / "tests" / "planning" / "planning_loop.py"
-    spec = importlib.util.spec_from_file_location("planning_loop", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["planning_loop"] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-LOOP = _loop()
+# the kinematic planner loop of the planning tests: the track lists an oracle with a 25 m, +-40 deg view hands
+# the planner, and the speed profile
+LOOP = load_test_module("planning/planning_loop.py", "planning_loop")
 VIEW_RANGE_M = 25.0
 VIEW_HALF_FOV_RAD = math.radians(40.0)
 
