@@ -151,7 +151,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             _fail("--kappa-sine and --edging-deg need --open-loop")
         check_closed_loop_course(course, args.course or f"--seed {args.seed}")
         driver = Autonomy()
-        label = f"{config.perception.mode} perception, torso {config.controller.torso}"
+        label = ""  # the episode's default: the perception mode and the torso
     elif args.kappa_sine is not None:
         amp, period = _kappa_sine(args.kappa_sine)
         driver = SineCurvature(amp, period)
