@@ -19,8 +19,8 @@ from autoski.runner import DriverInfo
 from autoski.trace import TraceRow
 from control.controller import StabilityController
 from control.messages import ControllerInput, ControllerOutput
-from perception.messages import PerceptionMode, Pose2D, TrackList
-from planning.messages import PlannerInput
+from perception.messages import Detections, PerceptionMode, Pose2D, TrackList
+from planning.messages import Passage, PlannerInput
 from planning.planner import Planner
 from sim.course import Course
 from sim.messages import JointCommand, Observation, StepResult
@@ -59,11 +59,14 @@ def joint_command(out: ControllerOutput) -> JointCommand:
     return JointCommand(leg_left_m=out.leg_left_m, leg_right_m=out.leg_right_m, trunk_rad=out.trunk_rad)
 
 
-def control_info(out: ControllerOutput, kappa_cmd_1pm: float, planner_status: str = "",
-                 tracks_confirmed: int = 0) -> DriverInfo:
+def control_info(out: ControllerOutput, kappa_cmd_1pm: float, planner_status: str = "", tracks_confirmed: int = 0,
+                 detections: Detections | None = None, tracks: TrackList | None = None,
+                 passages: tuple[Passage, ...] = ()) -> DriverInfo:
+    """The driver's report of a tick: the controller's output with the command, and for the hooks what the
+    autonomy saw and planned (none for the open-loop and replay drivers)."""
     return DriverInfo(kappa_cmd_1pm=kappa_cmd_1pm, edging_cmd_rad=out.edging_cmd_rad, zmp_y_est_m=out.zmp_y_est_m,
                       stability_index=out.stability_index, planner_status=planner_status,
-                      tracks_confirmed=tracks_confirmed)
+                      tracks_confirmed=tracks_confirmed, detections=detections, tracks=tracks, passages=passages)
 
 
 class SineCurvature:
@@ -99,10 +102,10 @@ class Autonomy:
         self._planner: Planner | None = None
         self._controller: StabilityController | None = None
         self._perception: PerceptionPipeline | None = None
-        self.tracks = TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=())
+        self._tracks = TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=())
         self._frames_every = 10
         self._tick = 0
-        self._confirmed = (self.tracks, 0)  # the last track list and its number of confirmed tracks
+        self._confirmed = (self._tracks, 0)  # the last track list and its number of confirmed tracks
 
     def needs_camera(self, config: Config) -> bool:
         """Vision reads the trunk camera; the oracle does not."""
@@ -112,15 +115,10 @@ class Autonomy:
         self._planner = build_planner(config)
         self._controller = build_controller(config)
         self._perception = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
-        self.tracks = self._perception.source.empty()
+        self._tracks = self._perception.source.empty()
         self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
         self._tick = 0
-        self._confirmed = (self.tracks, 0)
-
-    @property
-    def perception(self) -> PerceptionPipeline:
-        assert self._perception is not None
-        return self._perception
+        self._confirmed = (self._tracks, 0)
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
         assert self._planner is not None and self._controller is not None and self._perception is not None
@@ -131,20 +129,19 @@ class Autonomy:
         detections = None
         if obs.frame is not None or oracle_due:
             report = self._perception.update(result, odo)
-            self.tracks, detections = report.tracks, report.detections
+            self._tracks, detections = report.tracks, report.detections
         plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
-                                               tracks=self.tracks))
-        if self._confirmed[0] is not self.tracks:  # the tracks change at the camera rate
-            self._confirmed = (self.tracks, len(self.tracks.confirmed()))
+                                               tracks=self._tracks))
+        if self._confirmed[0] is not self._tracks:  # the tracks change at the camera rate
+            self._confirmed = (self._tracks, len(self._tracks.confirmed()))
         kappa = plan.kappa_cmd_1pm
         out = self._controller.step(controller_input(obs, kappa))
-        return joint_command(out), DriverInfo(
-            kappa_cmd_1pm=kappa, edging_cmd_rad=out.edging_cmd_rad, zmp_y_est_m=out.zmp_y_est_m,
-            stability_index=out.stability_index, planner_status=str(plan.status.value),
-            tracks_confirmed=self._confirmed[1], detections=detections, tracks=self.tracks, passages=plan.passages)
+        return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
+                                                tracks_confirmed=self._confirmed[1], detections=detections,
+                                                tracks=self._tracks, passages=plan.passages)
 
     def summary(self) -> dict[str, Any]:
-        return self.perception.summary() if self._perception is not None else {"mode": "none"}
+        return self._perception.summary() if self._perception is not None else {"mode": "none"}
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,8 @@ from autoski.config import (
     SEED_MAX,
     Config,
     ConfigError,
+    check_output_file,
+    check_seed,
     config_reference,
     io_error_line,
     load_config,
@@ -51,12 +53,10 @@ def _fail(message: str) -> NoReturn:
 def seed_type(text: str) -> int:
     """argparse type of every seed flag: an integer in [0, SEED_MAX] (the range a course file accepts)."""
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer in [0, {SEED_MAX}]") from None
-    if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"{value} is outside the allowed range [0, {SEED_MAX}]")
-    return value
+        return check_seed(int(text), "")
+    except ValueError as exc:  # ConfigError is a ValueError: out of range; int(): not an integer
+        reason = exc.reason if isinstance(exc, ConfigError) else f"{text!r} is not an integer in [0, {SEED_MAX}]"
+        raise argparse.ArgumentTypeError(reason) from None
 
 
 def _course_arg(args: argparse.Namespace) -> object:
@@ -68,12 +68,6 @@ def _course_arg(args: argparse.Namespace) -> object:
     if args.course is not None:
         return load_course(course_path(args.course))
     return generate_course(0 if args.seed is None else args.seed, GeneratorSpec())
-
-
-def _refuse_existing(path: Path, flag: str, force: bool) -> None:
-    """A file a command would write is refused when it exists, unless ``--force``."""
-    if path.exists() and not force:
-        raise ConfigError(str(path), flag, "exists (use --force to overwrite)")
 
 
 def _config_arg(args: argparse.Namespace) -> Config:
@@ -179,7 +173,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if rerun_path is not None:
         if importlib.util.find_spec("rerun") is None:
             raise ConfigError("--rerun", "", "needs rerun-sdk: pip install -e '.[viz]'")
-        _refuse_existing(rerun_path, "--rerun", args.force)
+        check_output_file(rerun_path, "--rerun", args.force)
     out = Path(args.out) if args.out else _default_out(course.name)
     prepare_out_dir(out, args.force)
 
@@ -268,7 +262,7 @@ def cmd_course_generate(args: argparse.Namespace) -> int:
         most = max(0, args.gates - 1)
         raise ConfigError("--obstacles", "", f"{args.obstacles} is outside the allowed range [0, {most}]")
     out = Path(args.out)
-    _refuse_existing(out, "--out", args.force)
+    check_output_file(out, "--out", args.force)
     course = generate_course(args.seed, GeneratorSpec(gates=args.gates, obstacles=args.obstacles),
                              name=args.name)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -285,7 +279,7 @@ def cmd_course_show(args: argparse.Namespace) -> int:
 
     course = load_course(course_path(args.file))
     out = Path(args.out)
-    _refuse_existing(out, "--out", args.force)
+    check_output_file(out, "--out", args.force)
     out.parent.mkdir(parents=True, exist_ok=True)
     course_map(course, out)
     print(f"map of {course.name} written to {out}")

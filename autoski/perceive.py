@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from autoski.config import Config, ConfigError, load_config, write_text_atomic
+from autoski.config import Config, ConfigError, check_output_file, load_config, write_text_atomic
 from perception.camera import PinholeCamera
 from perception.dataset import Dataset, Frame, FrameProblem
 from perception.detector import GateDetector
@@ -244,8 +244,7 @@ def _report_path(args: argparse.Namespace, root: Path) -> Path:
         return out
     if where in own or where.parent in folders:
         raise ConfigError(str(out), "--report", "is a file of the dataset itself (give another file name)")
-    if out.exists() and not args.force:
-        raise ConfigError(str(out), "--report", "exists (use --force to overwrite)")
+    check_output_file(out, "--report", args.force)
     return out
 
 

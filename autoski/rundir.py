@@ -11,7 +11,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from autoski.config import Config, ConfigError, to_mapping, write_text_atomic, write_yaml
+from autoski.config import Config, check_output_dir, to_mapping, write_text_atomic, write_yaml
 from autoski.plots import course_map, forces_plot, speed_plot, zmp_plot
 from autoski.runner import EpisodeResult
 from autoski.trace import write_trace
@@ -29,10 +29,7 @@ def path_safe_name(name: str) -> str:
 
 
 def prepare_out_dir(path: Path, force: bool) -> None:
-    if path.exists() and not path.is_dir():
-        raise ConfigError(str(path), "--out", "exists and is not a directory")
-    if path.exists() and any(path.iterdir()) and not force:
-        raise ConfigError(str(path), "--out", "exists and is not empty (use --force to overwrite its run files)")
+    check_output_dir(path, "--out", force)
     path.mkdir(parents=True, exist_ok=True)
 
 

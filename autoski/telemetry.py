@@ -32,6 +32,8 @@ import struct
 from dataclasses import dataclass
 from typing import Any
 
+from autoski.config import error_reason
+
 MAGIC = b"ASKI"
 VERSION = 1
 FLAG_EPISODE_OVER = 1
@@ -185,7 +187,7 @@ class UdpTelemetry:
             self.sock.setblocking(False)
         except (OSError, ValueError, UnicodeError, IndexError) as exc:  # IndexError: no answer
             self.sock = None
-            self._note(f"cannot send to {format_address(address)}: {_reason(exc)}")
+            self._note(f"cannot send to {format_address(address)}: {error_reason(exc)}")
 
     def _note(self, text: str) -> None:
         if not self.first_error:
@@ -198,7 +200,7 @@ class UdpTelemetry:
             self.sock.sendto(packet.encode(), self._target)
         except (OSError, ValueError, OverflowError, struct.error) as exc:
             self.errors += 1
-            self._note(_reason(exc))
+            self._note(error_reason(exc))
         else:
             self.packets_sent += 1
         self.sequence += 1
@@ -208,10 +210,6 @@ class UdpTelemetry:
             self.sock.close()
 
 
-def _reason(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror
-    return str(exc) or type(exc).__name__
 
 
 class TelemetryHook:

@@ -19,7 +19,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from autoski.config import EXIT_IO_ERROR, SEED_MAX, ConfigError, io_error_line, write_text_atomic
+from autoski.config import (
+    EXIT_IO_ERROR,
+    SEED_MAX,
+    ConfigError,
+    check_output_dir,
+    check_output_file,
+    io_error_line,
+    write_text_atomic,
+)
 
 EXIT_REGRESSION = 1
 EXIT_INTERRUPTED = 130
@@ -146,10 +154,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError("--top", "--top", f"{args.top} is outside the allowed range [0, inf)")
     out = Path(args.json) if args.json else None
     if out is not None:  # checked before the comparison: bad input is refused before anything is printed
-        if out.exists() and not out.is_file():
-            raise ConfigError(str(out), "--json", "exists and is not a file")
-        if out.exists() and not args.force:
-            raise ConfigError(str(out), "--json", "exists (use --force to overwrite)")
+        check_output_file(out, "--json", args.force)
     with ResultStore(Path(args.db), create=False) as store:
         comparison = compare_batches(store, args.base, args.new, tolerances)
     print(format_comparison(comparison, top=args.top, all_pairs=args.all))
@@ -168,19 +173,13 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise ConfigError("--out", "--out", "give --out DIR (HTML report) and/or --parquet FILE")
     out = Path(args.out) if args.out else None
     if out is not None:
-        if out.exists() and not out.is_dir():
-            raise ConfigError(str(out), "--out", "exists and is not a directory")
-        if out.exists() and any(out.iterdir()) and not args.force:
-            raise ConfigError(str(out), "--out", "exists and is not empty (use --force to overwrite the report)")
+        check_output_dir(out, "--out", args.force)
     parquet = Path(args.parquet) if args.parquet else None
     if parquet is not None:
         missing = missing_parquet_packages()
         if missing:
             raise ConfigError(str(parquet), "--parquet", parquet_missing_reason(missing))
-        if parquet.exists() and not parquet.is_file():
-            raise ConfigError(str(parquet), "--parquet", "exists and is not a file")
-        if parquet.exists() and not args.force:
-            raise ConfigError(str(parquet), "--parquet", "exists (use --force to overwrite)")
+        check_output_file(parquet, "--parquet", args.force)
     with ResultStore(Path(args.db), create=False) as store:
         store.require_batch(args.name)
         if out is not None:

@@ -288,14 +288,40 @@ def atomic_output(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
         with contextlib.suppress(OSError):
             tmp.unlink()
         if isinstance(exc, OSError) and exc.filename != str(path):  # name the file the user knows, not the temporary
-            raise OSError(exc.errno, exc.strerror or str(exc) or type(exc).__name__, str(path)) from exc
+            raise OSError(exc.errno, error_reason(exc), str(path)) from exc
         raise
+
+
+def error_reason(exc: BaseException) -> str:
+    """The reason of an error in a few words: the system's text of an OSError (``No space left on device``),
+    else the exception's message or, without one, its type."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return str(exc) or type(exc).__name__
 
 
 def io_error_line(exc: OSError) -> str:
     """One line for a failed write or read: the file and the system's reason (``No space left on device``)."""
-    reason = exc.strerror or str(exc) or type(exc).__name__
+    reason = error_reason(exc)
     return f"{exc.filename}: {reason}" if exc.filename else reason
+
+
+def check_output_file(path: Path, flag: str, force: bool) -> None:
+    """Refuse (ConfigError) to write the file ``path`` where something that is no file stands, or over an existing
+    file without ``--force``: nothing already written is lost by accident."""
+    if path.exists() and not path.is_file():
+        raise ConfigError(str(path), flag, "exists and is not a file")
+    if path.exists() and not force:
+        raise ConfigError(str(path), flag, "exists (use --force to overwrite)")
+
+
+def check_output_dir(path: Path, flag: str, force: bool) -> None:
+    """Refuse (ConfigError) to write into the folder ``path`` where a file stands, or into a folder that is not
+    empty without ``--force``."""
+    if path.exists() and not path.is_dir():
+        raise ConfigError(str(path), flag, "exists and is not a directory")
+    if path.exists() and any(path.iterdir()) and not force:
+        raise ConfigError(str(path), flag, "exists and is not empty (use --force to overwrite its files)")
 
 
 def write_text_atomic(path: Path, text: str) -> None:
