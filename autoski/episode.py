@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 from autoski.autonomy import Autonomy
 from autoski.config import Config, for_course
-from autoski.reference_score import ReferenceScore
+from autoski.reference_score import reference_scores
 from autoski.rundir import write_run
 from autoski.runner import Driver, DriverInfo, EpisodeInterrupted, EpisodeResult, run_episode
 from planning.messages import Passage
@@ -102,8 +102,7 @@ def run_autonomy(course: Course, config: Config, seed: int, *, out: Path | None 
     run directory's ``config.yaml`` records that snow (``autoski.config.for_course``)."""
     config = for_course(config, course)
     recorder = PassageRecorder()
-    setup = EpisodeSetup(config, driver if driver is not None else Autonomy(),
-                         (recorder, ReferenceScore(course, config), *hooks))
+    setup = EpisodeSetup(config, driver if driver is not None else Autonomy(), (recorder, *hooks))
 
     def on_tick(result: StepResult, info: DriverInfo) -> None:
         for hook in setup.hooks:
@@ -122,6 +121,7 @@ def run_autonomy(course: Course, config: Config, seed: int, *, out: Path | None 
     finally:
         for hook in setup.hooks:
             hook.close()
+    episode.metrics.update(reference_scores(course, config, episode.rows, episode.metrics["gates_missed"]))
     for hook in setup.hooks:
         episode.metrics.update(hook.metrics())
     points = recorder.points
