@@ -22,6 +22,7 @@ from control.messages import ControllerInput, ControllerOutput
 from perception.messages import Detections, PerceptionMode, Pose2D, TrackList
 from planning.messages import Passage, PlannerInput
 from planning.planner import Planner
+from planning.terrain import TerrainGrid
 from sim.course import Course
 from sim.messages import JointCommand, Observation, StepResult
 
@@ -35,12 +36,17 @@ def build_controller(config: Config) -> StabilityController:
                                dt_s=1.0 / config.sim.control_hz)
 
 
-def build_planner(config: Config, dt_s: float | None = None) -> Planner:
+def build_planner(config: Config, dt_s: float | None = None, course: Course | None = None) -> Planner:
     """The planner of ``config`` (the ski's bound at the controller's maximum edging); ``dt_s``: the control
-    period (default 1 / ``sim.control_hz``)."""
-    return Planner(planner=config.planner, robot=config.robot, ski=config.ski, snow=config.snow,
+    period (default 1 / ``sim.control_hz``); ``course``: the course whose terrain the planner predicts its speed on
+    (its map: the robot knows the slope it skis, not where the gates and obstacles are; None: no prediction)."""
+    terrain = None
+    if course is not None:
+        grid = course.terrain(config.sim.terrain_cell_m)
+        terrain = TerrainGrid(xs_m=grid.xs, ys_m=grid.ys, heights_m=grid.heights)
+    return Planner(planner=config.planner, robot=config.robot, ski=config.ski, snow=config.snow, air=config.air,
                    max_edging_rad=math.radians(config.controller.max_edging_deg),
-                   dt_s=dt_s if dt_s is not None else 1.0 / config.sim.control_hz)
+                   dt_s=dt_s if dt_s is not None else 1.0 / config.sim.control_hz, terrain=terrain)
 
 
 def controller_input(obs: Observation, kappa_cmd_1pm: float) -> ControllerInput:
@@ -112,7 +118,7 @@ class Autonomy:
         return PerceptionMode(config.perception.mode) is PerceptionMode.VISION
 
     def reset(self, course: Course, config: Config, seed: int) -> None:
-        self._planner = build_planner(config)
+        self._planner = build_planner(config, course=course)
         self._controller = build_controller(config)
         self._perception = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
         self._tracks = self._perception.source.empty()

@@ -34,9 +34,9 @@ from planning.reference import (
     ReferenceProblem,
     ReferenceResult,
     ReferenceStart,
-    ReferenceTerrain,
     solve_reference,
 )
+from planning.terrain import TerrainGrid
 from sim.course import Course
 
 REPORT_VERSION = 1
@@ -58,7 +58,7 @@ def reference_problem(course: Course, config: Config) -> ReferenceProblem:
         gates=tuple(ReferenceGate(x_m=g.x_m, y_m=g.y_m, width_m=g.width_m) for g in course.gates),
         obstacles=tuple(ReferenceObstacle(x_m=o.x_m, y_m=o.y_m, radius_m=o.radius_m) for o in course.obstacles),
         y_limit_m=course.slope.width_m / 2.0 - OFF_COURSE_MARGIN_M,
-        terrain=ReferenceTerrain(xs_m=terrain.xs, ys_m=terrain.ys, heights_m=terrain.heights),
+        terrain=TerrainGrid(xs_m=terrain.xs, ys_m=terrain.ys, heights_m=terrain.heights),
     )
 
 

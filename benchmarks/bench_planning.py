@@ -6,7 +6,10 @@ One tick = ``Planner.step``: course memory, passage windows, the line (replanned
 and the ruckig update. The inputs are recorded from a kinematic closed loop (unicycle, curvature lag 0.3 s,
 speed 2 -> 6 m/s) on generated courses with 0, 1 and 2 obstacles, the tracks reported at the camera rate
 (10 Hz) within 25 m and +-40 deg; the recorded inputs are then replayed into a fresh planner and each step
-timed. Prints one JSON object: the median, percentiles and the medians of ticks with and without a replan.
+timed. The planner knows each course's terrain (``build_planner(..., course=...)``), so every replan predicts the
+speed along its line (planning/speed.py; target <= 1 ms median for the replan with it). Prints one JSON object: the
+median, percentiles, the medians of ticks with and without a replan and of the speed prediction alone (a 45 m line,
+46 nodes, on a hard-tier course's terrain).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import os
 import statistics
 import time
 
+import numpy as np
 from testmodules import load_test_module
 
 from autoski.autonomy import build_planner
@@ -26,6 +30,8 @@ from perception.messages import (
     TrackList,
 )
 from planning import PlannerInput
+from planning.speed import SpeedModel, line_speeds
+from planning.terrain import TerrainField, TerrainGrid
 from sim.course import Course, GeneratorSpec, generate_course
 
 SEEDS = (1, 2, 3)  # 1, 2 and 0 obstacles
@@ -45,7 +51,7 @@ def _tracks(t_s: float, pose: Pose2D, course: Course) -> TrackList:
 
 
 def _record(cfg: Config, course: Course) -> list[PlannerInput]:
-    planner = build_planner(cfg)
+    planner = build_planner(cfg, course=course)
     dt = 1.0 / cfg.sim.control_hz
     x, y, psi, kappa, t = course.start.x_m, course.start.y_m, 0.0, 0.0, 0.0
     tracks = _tracks(0.0, Pose2D(x, y, psi), course)
@@ -69,18 +75,35 @@ def _record(cfg: Config, course: Course) -> list[PlannerInput]:
     return out
 
 
+def _prediction_us(cfg: Config) -> float:
+    """Median time of one speed prediction along a 45 m slalom-like line on a hard-tier course's terrain."""
+    course = generate_course(7, GeneratorSpec.for_difficulty("hard"))
+    grid = course.terrain(cfg.sim.terrain_cell_m)
+    field = TerrainField(TerrainGrid(xs_m=grid.xs, ys_m=grid.ys, heights_m=grid.heights))
+    model = SpeedModel.from_config(robot=cfg.robot, snow=cfg.snow, air=cfg.air)
+    xs = 40.0 + np.arange(46, dtype=np.float64)
+    ys = 2.0 * np.sin(2.0 * math.pi * xs / 24.0)
+    times = []
+    for _ in range(300):
+        t0 = time.perf_counter_ns()
+        line_speeds(field, model, xs, ys, 0.5, 8.0)
+        times.append(time.perf_counter_ns() - t0)
+    return statistics.median(times) / 1000.0
+
+
 def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     cfg = Config()
-    runs = [_record(cfg, generate_course(seed, GeneratorSpec(obstacles=seed % 3))) for seed in SEEDS]
+    courses = [generate_course(seed, GeneratorSpec(obstacles=seed % 3)) for seed in SEEDS]
+    runs = [_record(cfg, course) for course in courses]
     clock = time.perf_counter_ns
     best: tuple[list[int], list[bool]] | None = None
     for _ in range(REPEATS):
         samples: list[int] = []
         replans: list[bool] = []
-        for inputs in runs:
-            planner = build_planner(cfg)
+        for course, inputs in zip(courses, runs):
+            planner = build_planner(cfg, course=course)
             for inp in inputs:
                 before = planner.plan
                 t0 = clock()
@@ -91,6 +114,7 @@ def main() -> None:
             best = (samples, replans)
     assert best is not None
     samples, replans = best
+    prediction = _prediction_us(cfg)
     ordered = sorted(samples)
     with_plan = [s for s, r in zip(samples, replans) if r]
     without = [s for s, r in zip(samples, replans) if not r]
@@ -109,7 +133,9 @@ def main() -> None:
         "replan_fraction": len(with_plan) / len(samples),
         "median_without_replan_us": statistics.median(without) / 1000.0 if without else math.nan,
         "median_replan_us": statistics.median(with_plan) / 1000.0 if with_plan else math.nan,
+        "median_prediction_us": prediction,
         "target_median_us": 50.0,
+        "target_median_replan_us": 1000.0,
     }
     result["meets_target"] = statistics.median(samples) / 1000.0 <= 50.0
     print(json.dumps(result, indent=2))

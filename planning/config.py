@@ -1,6 +1,7 @@
 """The planner's config sections: ``planner`` (passage points, the planned line, obstacle sides, the curvature
 bound), ``planner.smoothing`` (the limits ruckig enforces on the curvature command), ``planner.tracking``
-(the curvature law that follows the line) and ``planner.reference`` (the omniscient reference line that
+(the curvature law that follows the line), ``planner.speed`` (the speed predicted along the line and what the line
+does with it) and ``planner.reference`` (the omniscient reference line that
 ``autoski course check`` draws, the upper bound on any planner).
 
 The planning layer owns these records (DESIGN.md sections 2 and 5; the key names are the config file's). The
@@ -57,6 +58,28 @@ class PathTrackingConfig:
                                      doc="no gate ahead: time constant of the return to the course heading")
     course_heading_deg: float = fld(0.0, lo=-80.0, hi=80.0, unit="deg",
                                     doc="heading held when no gate is ahead (W x is the fall line)")
+
+
+@dataclass(frozen=True)
+class SpeedPlanningConfig:
+    """Speed-aware planning (planning/planner.py): the speed predicted along the line from the course's terrain, and
+    what the line does with it."""
+
+    predict: bool = fld(True, doc="predict the speed along the planned line with the simulator's energy equation "
+                                  "on the course's terrain (slope, friction on the resultant load, drag) and take "
+                                  "the curvature bound at each node from it; false, or no terrain known: the speed "
+                                  "extrapolated from its low-passed rate (speed_rate_filter_s)")
+    grip_margin: float = fld(0.2, lo=0.0, hi=0.9,
+                             doc="the lateral-acceleration bound is min(max_lateral_accel_mps2, (1 - this) x the "
+                                 "snow's edge grip x g): the line never asks the edges for more than they hold")
+    straight_speed_factor: float = fld(1.0, lo=0.1, hi=20.0,
+                                       doc="v_s = this x the speed at which the stability bound takes over from "
+                                           "the ski's (sqrt(a_lat x Howe's radius at the maximum edging), 4.2 m/s "
+                                           "on packed snow); above v_s at a gate the line favours the straightest "
+                                           "line through its window: the passage point pulls with (v_s / v)^4 of "
+                                           "its weight and the window margin shrinks toward min_window_margin_m as "
+                                           "(v_s / v)^2 (v^2 kappa: the curvature a metre of offset costs grows "
+                                           "with v^2, its square in the cost with v^4)")
 
 
 @dataclass(frozen=True)
@@ -139,6 +162,7 @@ class PlannerConfig:
                                   doc="all gates behind and none new for this long: finished")
     smoothing: CurvatureSmoothingConfig = section(CurvatureSmoothingConfig)
     tracking: PathTrackingConfig = section(PathTrackingConfig)
+    speed: SpeedPlanningConfig = section(SpeedPlanningConfig)
     reference: ReferenceConfig = section(ReferenceConfig)
 
     def validate(self) -> None:

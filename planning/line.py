@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import StrEnum
 from functools import lru_cache
 from itertools import product
@@ -47,7 +47,6 @@ from itertools import product
 import numpy as np
 import numpy.typing as npt
 
-from perception.messages import PoleSide
 from planning.boxqp import BoxQP, QPStatus
 from planning.config import PlannerConfig
 from planning.passages import PassageWindow
@@ -267,7 +266,7 @@ def _problem(start: LineStart, windows: list[PassageWindow], x_end_m: float, set
         if j + 1 >= n or j < FIXED_NODES - 1:
             continue  # at or behind the start: nothing left to plan for this gate
         nodes = [k for k in (j, j + 1) if k >= FIXED_NODES]
-        wgt = settings.passage_weight_1pm3
+        wgt = settings.passage_weight_1pm3 * w.weight
         if w.expected:  # the gate after the last one in view: a pull toward its passage point, no bound
             wgt *= settings.expected_gate_weight
         else:
@@ -315,9 +314,7 @@ def plan_line(start: LineStart, windows: list[PassageWindow], keepouts: list[Kee
     if not windows or windows[0].gate_id not in line.unreachable_gate_ids:
         return line
     w0 = windows[0]
-    wm = w0.lo_y_m - w0.pole_w_m[1] if w0.turning_pole is PoleSide.RIGHT else w0.pole_w_m[1] - w0.hi_y_m
-    d = max(wm - settings.min_window_margin_m, 0.0)
-    wide = replace(w0, lo_y_m=w0.lo_y_m - d, hi_y_m=w0.hi_y_m + d)
+    wide = w0.widened(settings.min_window_margin_m)
     line = _best_line(start, [wide, *windows[1:]], keepouts, x_end_m, settings, kappa_bound, reach_kappa_1pm,
                       prev, committed, NO_ID)
     if w0.gate_id not in line.unreachable_gate_ids or len(windows) < 2:

@@ -43,6 +43,17 @@ class PassageWindow:
     lo_y_m: float
     hi_y_m: float
     expected: bool = False  # an expected gate (``expected_gate``), not a seen one: a pull, no bound
+    weight: float = 1.0  # the passage point's pull relative to ``planner.passage_weight_1pm3`` (speed-aware planning)
+
+    @property
+    def margin_m(self) -> float:
+        """How far inside the turning pole the window starts."""
+        return self.lo_y_m - self.pole_w_m[1] if self.turning_pole is PoleSide.RIGHT else self.pole_w_m[1] - self.hi_y_m
+
+    def widened(self, margin_m: float) -> PassageWindow:
+        """The window ``margin_m`` (no more than today's margin) inside either pole."""
+        d = max(self.margin_m - margin_m, 0.0)
+        return replace(self, lo_y_m=self.lo_y_m - d, hi_y_m=self.hi_y_m + d)
 
 
 def reference_y_m(x_m: float, previous_w_m: Vec2 | None, next_w_m: Vec2 | None) -> float | None:

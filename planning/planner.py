@@ -12,6 +12,13 @@ turn into edging. Each ``step``:
    (planning/tracking.py) and, every ``replan_period_s`` (at once when the gates or obstacles ahead
    change), plans from there the smoothest line through those windows around the grown keep-out discs,
    choosing each obstacle's side from a small lattice of candidate lines (planning/line.py);
+   speed-aware (``planner.speed``): with the course's terrain known, the speed along the last line (straight
+   on past its end) is predicted with the simulator's energy equation (planning/speed.py), the line's
+   curvature bound at each node is taken at the speed predicted there (the speed to come, not today's), and a
+   gate the skier will reach faster than v_s (the speed above which the stability bound, not the ski, limits
+   the curvature: 4.2 m/s on packed snow) pulls the line less toward its passage point and lets it cross
+   nearer the poles (the straightest line through the windows: at speed every metre of
+   offset costs v^2 kappa); without a terrain the speed is extrapolated from its low-passed rate;
 4. follows the line from the predicted pose with curvature feed-forward plus feedback, or, with no gate
    ahead, returns to the course heading (curvature to 0);
 5. clips that raw curvature into the bound in force (ski and v^2 kappa, planning/limits.py) and lets
@@ -23,8 +30,12 @@ Time comes in with the input; there is no clock, file or random state. ``reset``
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
-from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
+import numpy as np
+import numpy.typing as npt
+
+from autoski.foundation.records import AirConfig, RobotConfig, SkiConfig, SnowConfig
 from perception.messages import Pose2D
 from planning.config import PlannerConfig
 from planning.limits import CurvatureBounds
@@ -40,26 +51,35 @@ from planning.messages import (
 )
 from planning.passages import PassageWindow, expected_gate, passage_windows
 from planning.smoothing import CurvatureSmoother
+from planning.speed import SpeedModel, line_speeds
+from planning.terrain import TerrainField, TerrainGrid
 from planning.tracking import CurvatureResponse, PathTracker
 
 LIMIT_TOLERANCE = 1e-9
+PREDICTION_STEP_M = 2.0  # node spacing of the speed prediction along the line
+FloatArray = npt.NDArray[np.float64]
 
 
 class Planner:
-    """``Planner(planner=..., robot=..., ski=..., snow=..., max_edging_rad=..., dt_s=...)``; ``reset()``;
-    ``step(PlannerInput) -> PlannerOutput`` once per control period.
+    """``Planner(planner=..., robot=..., ski=..., snow=..., air=..., max_edging_rad=..., dt_s=..., terrain=...)``;
+    ``reset()``; ``step(PlannerInput) -> PlannerOutput`` once per control period.
 
     ``planner`` is the planner's section; the robot, its skis, the snow and ``max_edging_rad`` (the
     controller's maximum edging) give the ski's curvature bound, the robot on its skis the footprint the
-    keep-out discs are grown by. ``dt_s`` is the control period; ruckig is built for it.
+    keep-out discs are grown by, the robot, the snow and the air the speed model. ``dt_s`` is the control
+    period; ruckig is built for it. ``terrain``: the course's height map (a course is inspected before it is
+    skied), for the speed prediction; None: the speed is extrapolated from its rate.
     """
 
     def __init__(self, *, planner: PlannerConfig, robot: RobotConfig, ski: SkiConfig, snow: SnowConfig,
-                 max_edging_rad: float, dt_s: float) -> None:
+                 air: AirConfig, max_edging_rad: float, dt_s: float, terrain: TerrainGrid | None = None) -> None:
         pc = planner
         self._pc = pc
         self._dt_s = dt_s
+        self._field = TerrainField(terrain) if terrain is not None and pc.speed.predict else None
+        self._speed_model = SpeedModel.from_config(robot=robot, snow=snow, air=air)
         self._bounds = CurvatureBounds.from_config(pc, robot=robot, ski=ski, snow=snow, max_edging_rad=max_edging_rad)
+        self._straight_speed_mps = pc.speed.straight_speed_factor * self._bounds.stability_speed_mps
         self._half_width_m = robot.footprint_half_width_m(ski)
         self._grow_m = self._half_width_m + pc.obstacle_margin_m
         self._settings = LineSettings.from_config(pc)
@@ -76,6 +96,11 @@ class Planner:
         return self._plan
 
     @property
+    def speed_profile(self) -> tuple[FloatArray, FloatArray] | None:
+        """(x, predicted speed) along the line at the last replan; None before one or without a terrain."""
+        return self._profile
+
+    @property
     def keepouts(self) -> tuple[KeepOut, ...]:
         """The grown discs the current line was planned around."""
         return self._keepouts
@@ -84,6 +109,7 @@ class Planner:
         self._memory.reset()
         self._smoother.reset(0.0)
         self._plan: PlannedLine | None = None
+        self._profile: tuple[FloatArray, FloatArray] | None = None
         self._plan_t_s = -math.inf
         self._plan_key: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
         self._passages: tuple[Passage, ...] = ()
@@ -173,7 +199,15 @@ class Planner:
                      *(k.center_w_m[0] + k.radius_m + pc.grid_step_m for k in keepouts)])
         start = LineStart(predicted.x_m, predicted.y_m, predicted.heading_rad, kappa_1pm)
         reach = pc.reach_bound_fraction * self._bounds.at_speed(speed_mps).target_bound_1pm
-        expected = self._bounds.along_line(predicted.x_m, speed_mps, self._speed_rate_mps2, pc.line_bound_fraction)
+        profile = self._predict_speeds(predicted, speed_mps, x_end)
+        self._profile = profile
+        if profile is not None:
+            expected = self._bounds.along_profile(*profile, pc.line_bound_fraction)
+            px, pv = profile
+            windows = [self._for_speed(w, float(np.interp(w.x_m, px, pv))) for w in windows]
+        else:
+            expected = self._bounds.along_line(predicted.x_m, speed_mps, self._speed_rate_mps2,
+                                               pc.line_bound_fraction)
         line = plan_line(start, windows, keepouts, x_end, self._settings, expected, reach, self._sides,
                          commit_distance_m=speed_mps * pc.side_commit_s)
         known = {d.obstacle_id for d in obstacles}
@@ -185,6 +219,38 @@ class Planner:
         self._target_gate_id = next((w.gate_id for w in seen if w.gate_id != line.dropped_gate_id), NO_GATE_ID)
         self._passages = tuple(Passage(w.gate_id, w.turning_pole, w.pole_w_m, w.passage_w_m, (w.lo_y_m, w.hi_y_m),
                                        (w.x_m, line.y_at(w.x_m))) for w in seen)
+
+    def _predict_speeds(self, predicted: Pose2D, speed_mps: float, x_end_m: float,
+                        ) -> tuple[FloatArray, FloatArray] | None:
+        """The speed from ``predicted`` along the line followed now (straight on from the pose without one, on
+        along the fall line past its end) to ``x_end_m``, every ``PREDICTION_STEP_M``; None without a terrain."""
+        if self._field is None:
+            return None
+        x0 = predicted.x_m
+        n = max(2, math.ceil((max(x_end_m, x0 + PREDICTION_STEP_M) - x0) / PREDICTION_STEP_M) + 1)
+        xs: FloatArray = x0 + PREDICTION_STEP_M * np.arange(n, dtype=np.float64)
+        plan = self._plan
+        if plan is not None and plan.x_end_m > x0 + PREDICTION_STEP_M:
+            node_x = plan.x0_m + plan.step_m * np.arange(len(plan.y_m), dtype=np.float64)
+            ys = np.interp(xs, node_x, np.asarray(plan.y_m, dtype=np.float64))
+            ys[0] = predicted.y_m
+        else:
+            limit = math.radians(self._pc.max_slope_deg)  # as the line's start heading is clamped
+            slope = math.tan(max(-limit, min(limit, predicted.heading_rad)))
+            ys = predicted.y_m + slope * (xs - x0)
+        return xs, line_speeds(self._field, self._speed_model, xs, ys, predicted.heading_rad, speed_mps)
+
+    def _for_speed(self, window: PassageWindow, speed_mps: float) -> PassageWindow:
+        """``window`` for the speed predicted at its gate: above v_s (``straight_speed_factor`` x the speed where
+        the stability bound takes over from the ski's), the passage point's pull falls as (v_s / v)^4 and the
+        window margin toward ``min_window_margin_m`` as (v_s / v)^2."""
+        vs = self._straight_speed_mps
+        if speed_mps <= vs:
+            return window
+        r = vs / speed_mps
+        lo_m = self._pc.min_window_margin_m
+        margin = lo_m + (window.margin_m - lo_m) * r * r
+        return replace(window.widened(margin), weight=window.weight * r**4)
 
     def _update_speed_rate(self, t_s: float, speed_mps: float) -> None:
         if self._last_speed is not None and t_s > self._last_speed[0]:

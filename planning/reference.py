@@ -85,10 +85,12 @@ import numpy.typing as npt
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 
-from autoski.foundation.physics import GRAVITY_MPS2, carving_curvature
+from autoski.foundation.physics import carving_curvature
 from autoski.foundation.records import AirConfig, RobotConfig, SkiConfig, SnowConfig
 from planning.config import PlannerConfig, ReferenceConfig
 from planning.limits import nominal_depth_m, ski_kappa_max_1pm
+from planning.speed import LineGeometry, SpeedModel, forward_energy, line_geometry
+from planning.terrain import SnowFrame, TerrainField, TerrainGrid, snow_frame
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -151,17 +153,6 @@ class ReferenceObstacle:
 
 
 @dataclass(frozen=True, eq=False)
-class ReferenceTerrain:
-    """z = h(x, y) on a regular grid: heights_m[i, j] at (xs_m[i], ys_m[j]) (W frame), bilinear between nodes;
-    the gradient and the Hessian are bilinear interpolations of their central-difference grids (as the
-    simulator's terrain)."""
-
-    xs_m: FloatArray
-    ys_m: FloatArray
-    heights_m: FloatArray
-
-
-@dataclass(frozen=True, eq=False)
 class ReferenceProblem:
     """The whole course: start state, gates in order, obstacles, finish line, the usable |y| of the mid-ski point
     and the terrain."""
@@ -171,7 +162,7 @@ class ReferenceProblem:
     gates: tuple[ReferenceGate, ...]
     obstacles: tuple[ReferenceObstacle, ...]
     y_limit_m: float
-    terrain: ReferenceTerrain
+    terrain: TerrainGrid
 
 
 @dataclass(frozen=True)
@@ -267,95 +258,7 @@ class ReferenceLine:
         return all(g.reachable for g in self.gates)
 
 
-# ---- terrain ----------------------------------------------------------------------------------------------
-
-
-class _Field:
-    """Heights, gradient and Hessian of the terrain grid, bilinear (the simulator's ``Terrain`` queries)."""
-
-    def __init__(self, terrain: ReferenceTerrain) -> None:
-        xs = np.asarray(terrain.xs_m, dtype=float)
-        ys = np.asarray(terrain.ys_m, dtype=float)
-        h = np.asarray(terrain.heights_m, dtype=float)
-        if xs.ndim != 1 or ys.ndim != 1 or h.shape != (len(xs), len(ys)) or len(xs) < 3 or len(ys) < 3:
-            raise ValueError("terrain: heights_m must be (len(xs_m), len(ys_m)), at least 3 x 3 nodes")
-        dx, dy = float(xs[1] - xs[0]), float(ys[1] - ys[0])
-        if dx <= 0 or dy <= 0 or not (np.allclose(np.diff(xs), dx) and np.allclose(np.diff(ys), dy)):
-            raise ValueError("terrain: xs_m and ys_m must be regular and increasing")
-        gx, gy = (np.asarray(g, dtype=float) for g in np.gradient(h, dx, dy, edge_order=2))
-        gxx, gxy = (np.asarray(g, dtype=float) for g in np.gradient(gx, dx, dy, edge_order=2))
-        gyy = np.asarray(np.gradient(gy, dx, dy, edge_order=2)[1], dtype=float)
-        self.grids = np.stack([h, gx, gy, gxx, gxy, gyy])
-        self.x0, self.y0, self.dx, self.dy = float(xs[0]), float(ys[0]), dx, dy
-        self.fx_max, self.fy_max = len(xs) - 1.000001, len(ys) - 1.000001
-
-    def at(self, x: FloatArray, y: FloatArray) -> FloatArray:
-        """(6, n): h, h_x, h_y, h_xx, h_xy, h_yy at the points."""
-        fx = np.clip((x - self.x0) / self.dx, 0.0, self.fx_max)
-        fy = np.clip((y - self.y0) / self.dy, 0.0, self.fy_max)
-        i = fx.astype(np.int64)
-        j = fy.astype(np.int64)
-        tx, ty = fx - i, fy - j
-        g = self.grids
-        return np.asarray((g[:, i, j] * (1 - tx) + g[:, i + 1, j] * tx) * (1 - ty)
-                          + (g[:, i, j + 1] * (1 - tx) + g[:, i + 1, j + 1] * tx) * ty)
-
-
-@dataclass(frozen=True)
-class _Snow:
-    """Gravity and the snow at points for headings (per unit mass): g_t along the heading, g_y across it (left,
-    in the snow plane), g_n into the snow, k_n the snow's normal curvature along the heading (positive:
-    concave), as in sim/interaction.py."""
-
-    g_t: FloatArray
-    g_y: FloatArray
-    g_n: FloatArray
-    k_n: FloatArray
-    stretch: FloatArray  # T: snow length per horizontal length along the heading
-    conv: FloatArray  # carved (snow-plane) curvature per horizontal curvature: cos^3(pitch) / n_z
-
-
-def _snow(field: _Field, x: FloatArray, y: FloatArray, heading: FloatArray) -> _Snow:
-    _, gx, gy, hxx, hxy, hyy = field.at(x, y)
-    c, s = np.cos(heading), np.sin(heading)
-    m = gx * c + gy * s
-    t = np.sqrt(1.0 + m * m)
-    nrm = np.sqrt(1.0 + gx * gx + gy * gy)
-    g = GRAVITY_MPS2
-    h_ss = hxx * c * c + 2.0 * hxy * c * s + hyy * s * s
-    return _Snow(g_t=-g * m / t, g_y=g * (gx * s - gy * c) / (nrm * t), g_n=g / nrm, k_n=h_ss / (t * t) / nrm,
-                 stretch=t, conv=nrm / t**3)
-
-
 # ---- geometry ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Geometry:
-    """The polyline through the nodes: node headings, segment headings and lengths, carved curvature."""
-
-    node_heading: FloatArray
-    seg_heading: FloatArray
-    seg_horizontal_m: FloatArray
-    kappa_h: FloatArray  # horizontal curvature at the nodes (0 at the start)
-
-
-def _geometry(x: FloatArray, y: FloatArray, start_heading: float) -> _Geometry:
-    dx, dy = np.diff(x), np.diff(y)
-    seg_heading = np.arctan2(dy, dx)
-    seg_len = np.hypot(dx, dy)
-    node_heading = np.empty_like(x)
-    node_heading[0] = start_heading
-    node_heading[-1] = seg_heading[-1]
-    node_heading[1:-1] = np.arctan2(y[2:] - y[:-2], x[2:] - x[:-2])
-    kappa_h = np.zeros_like(x)
-    # three-point circle (Menger curvature), signed + left
-    cross = dx[:-1] * dy[1:] - dy[:-1] * dx[1:]
-    chord = np.hypot(x[2:] - x[:-2], y[2:] - y[:-2])
-    kappa_h[1:-1] = 2.0 * cross / (seg_len[:-1] * seg_len[1:] * chord)
-    if len(x) > 2:
-        kappa_h[-1] = kappa_h[-2]
-    return _Geometry(node_heading=node_heading, seg_heading=seg_heading, seg_horizontal_m=seg_len, kappa_h=kappa_h)
 
 
 def footprint_clearance_m(x: FloatArray, y: FloatArray, heading: FloatArray, half_length_m: float,
@@ -387,7 +290,7 @@ class _Bounds:
     hi: FloatArray
 
 
-def _curvature_bounds(e: FloatArray, snow: _Snow, limits: ReferenceLimits) -> _Bounds:
+def _curvature_bounds(e: FloatArray, snow: SnowFrame, limits: ReferenceLimits) -> _Bounds:
     """The carved curvature allowed at E = v^2: ski, stability and grip (the grip's lower speed bound dropped)."""
     ks = limits.kappa_ski_max_1pm
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -400,7 +303,7 @@ def _curvature_bounds(e: FloatArray, snow: _Snow, limits: ReferenceLimits) -> _B
     return _Bounds(lo=lo, hi=hi)
 
 
-def _speed_caps(kappa: FloatArray, dkds: FloatArray, snow: _Snow, limits: ReferenceLimits) -> FloatArray:
+def _speed_caps(kappa: FloatArray, dkds: FloatArray, snow: SnowFrame, limits: ReferenceLimits) -> FloatArray:
     """The largest E = v^2 at each node for its curvature: stability, grip and curvature rate."""
     n = len(kappa)
     cap = np.full(n, np.inf)
@@ -415,37 +318,6 @@ def _speed_caps(kappa: FloatArray, dkds: FloatArray, snow: _Snow, limits: Refere
         rate = limits.kappa_rate_max_1pmps
         cap = np.where(dkds > 0.0, np.minimum(cap, (rate / dkds) ** 2), cap)
     return np.asarray(cap)
-
-
-def _friction(e: float, kappa: float, g_y: float, g_n: float, k_n: float, mu: float) -> float:
-    return mu * math.hypot(max(g_n + e * k_n, 0.0), e * kappa - g_y)
-
-
-def _forward(e0: float, cap: FloatArray | None, ds: FloatArray, g_t: FloatArray, kappa: FloatArray, g_y: FloatArray,
-             g_n: FloatArray, k_n: FloatArray, limits: ReferenceLimits) -> FloatArray:
-    """E = v^2 at the nodes from the start: friction at the step's midpoint, drag integrated exactly
-    (E' = 2 (A - k E), A = g_t - friction); ``cap``: the backward pass (skid braking), else None."""
-    n = len(ds) + 1
-    out = np.empty(n)
-    out[0] = e = e0
-    kd = limits.drag_coefficient_kgpm / limits.mass_kg
-    mu = limits.friction_coefficient
-    dsl, gtl, kl, gyl, gnl, knl = (a.tolist() for a in (ds, g_t, kappa, g_y, g_n, k_n))
-    capl = cap.tolist() if cap is not None else None
-    for j in range(n - 1):
-        step, gt, kj, gy, gn, kn = dsl[j], gtl[j], kl[j], gyl[j], gnl[j], knl[j]
-        em = max(e + (gt - _friction(e, kj, gy, gn, kn, mu) - kd * e) * step, 0.0)  # Euler half step of E
-        acc = gt - _friction(em, kj, gy, gn, kn, mu)
-        if kd > 0.0:
-            e_inf = acc / kd
-            e = e_inf + (e - e_inf) * math.exp(-2.0 * kd * step)
-        else:
-            e = e + 2.0 * acc * step
-        e = max(e, 0.0)
-        if capl is not None:
-            e = min(e, capl[j + 1])
-        out[j + 1] = e
-    return out
 
 
 def _backward(cap: FloatArray, ds: FloatArray, g_t: FloatArray, kappa: FloatArray, g_y: FloatArray, g_n: FloatArray,
@@ -493,12 +365,12 @@ class _Evaluated:
     carved_mps: FloatArray  # the forward pass alone (no skid braking): the speeds a carved run would reach
 
 
-def _evaluate(problem: ReferenceProblem, limits: ReferenceLimits, settings: ReferenceConfig, field: _Field,
+def _evaluate(problem: ReferenceProblem, limits: ReferenceLimits, settings: ReferenceConfig, field: TerrainField,
               x: FloatArray, y: FloatArray, iterations: int) -> _Evaluated:
-    geo = _geometry(x, y, problem.start.heading_rad)
-    node = _snow(field, x, y, geo.node_heading)
+    geo = line_geometry(x, y, problem.start.heading_rad)
+    node = snow_frame(field, x, y, geo.node_heading)
     mx, my = 0.5 * (x[1:] + x[:-1]), 0.5 * (y[1:] + y[:-1])
-    seg = _snow(field, mx, my, geo.seg_heading)
+    seg = snow_frame(field, mx, my, geo.seg_heading)
     kappa = geo.kappa_h * node.conv
     ds = geo.seg_horizontal_m * seg.stretch
     dk = np.abs(np.diff(kappa)) / ds
@@ -510,10 +382,11 @@ def _evaluate(problem: ReferenceProblem, limits: ReferenceLimits, settings: Refe
     kseg = 0.5 * (kappa[1:] + kappa[:-1])
     args = (ds, seg.g_t, kseg, seg.g_y, seg.g_n, seg.k_n, limits)
     e0 = problem.start.speed_mps**2
-    e_carved = _forward(e0, None, *args)
+    model = SpeedModel(limits.friction_coefficient, limits.drag_coefficient_kgpm / limits.mass_kg)
+    e_carved = forward_energy(e0, *args[:-1], model)
     if settings.skid_braking:
         cap = _speed_caps(kappa, dkds, node, limits)
-        e = _forward(e0, _backward(cap, *args), *args)
+        e = forward_energy(e0, *args[:-1], model, cap=_backward(cap, *args))
     else:
         e = e_carved
     v = np.sqrt(e)
@@ -921,11 +794,11 @@ class _Search:
     problem: ReferenceProblem
     limits: ReferenceLimits
     settings: ReferenceConfig
-    field: _Field
+    field: TerrainField
     x: FloatArray
     margin_m: float
     y: FloatArray
-    geo: _Geometry
+    geo: LineGeometry
     best: _Evaluated | None = None
     last: _Evaluated | None = None
     message: str = ""
@@ -934,11 +807,11 @@ class _Search:
     def iterate(self, v_plan: FloatArray) -> _Iterate:
         """The MILP's inputs: the bounds at the speeds ``v_plan``, the factors of the last line."""
         x, y, geo, field, limits = self.x, self.y, self.geo, self.field, self.limits
-        node = _snow(field, x, y, geo.node_heading)
+        node = snow_frame(field, x, y, geo.node_heading)
         bounds = _curvature_bounds(v_plan**2, node, limits)
         slope = np.tan(geo.node_heading)
         factor = (1.0 + slope * slope) ** 1.5 / node.conv
-        seg_len = geo.seg_horizontal_m * _snow(field, 0.5 * (x[1:] + x[:-1]), 0.5 * (y[1:] + y[:-1]),
+        seg_len = geo.seg_horizontal_m * snow_frame(field, 0.5 * (x[1:] + x[:-1]), 0.5 * (y[1:] + y[:-1]),
                                                geo.seg_heading).stretch
         v_seg = np.maximum(np.minimum(v_plan[1:], v_plan[:-1]), MIN_PLAN_SPEED_MPS)
         # a straight line is always allowed (the MILP stays feasible; the evaluation judges the speed)
@@ -957,7 +830,7 @@ class _Search:
         self.last = ev
         change = float(np.max(np.abs(sol.y - self.y)))
         self.y = sol.y
-        self.geo = _geometry(self.x, sol.y, self.problem.start.heading_rad)
+        self.geo = line_geometry(self.x, sol.y, self.problem.start.heading_rad)
         return change
 
 
@@ -1008,11 +881,11 @@ def solve_reference(problem: ReferenceProblem, limits: ReferenceLimits, settings
     margin = settings.window_margin_m if window_margin_m is None else window_margin_m
     if not problem.finish_x_m > problem.start.x_m:
         raise ValueError("the finish must lie after the start")
-    field = _Field(problem.terrain)
+    field = TerrainField(problem.terrain)
     x = _grid(problem, settings.grid_step_m)
     y0 = _initial_y(problem, x, margin)
     search = _Search(problem=problem, limits=limits, settings=settings, field=field, x=x, margin_m=margin, y=y0,
-                     geo=_geometry(x, y0, problem.start.heading_rad))
+                     geo=line_geometry(x, y0, problem.start.heading_rad))
     if settings.skid_braking:
         v_fixed = np.full(len(x), max(problem.start.speed_mps, MIN_PLAN_SPEED_MPS))
     else:

@@ -2,7 +2,9 @@
 
 Each course is skied in its own worker process (pybullet's client is per process): the full stack, the
 stability controller with the torso controlled, perception in the given mode, on
-``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``.
+``generate_course(seed, GeneratorSpec(obstacles=seed % 3))`` (the easy tier) or the medium or hard tier's course
+of the seed (``autoski.course_tiers.generate``, 8 gates, ``seed % 3`` obstacles). Every episode is scored against
+its course's reference line: a gate the reference cannot pass does not count against the stack.
 """
 
 from __future__ import annotations
@@ -25,6 +27,9 @@ class CourseResult:
     fall_reason: str
     min_stability_index: float
     error: str
+    reference_gates: int = 0  # gates the course's reference line passes
+    missed_possible: tuple[int, ...] = ()  # the stack's misses of those
+    max_speed_mps: float = 0.0
 
     @property
     def clean(self) -> bool:
@@ -46,30 +51,38 @@ class CourseResult:
         return "; ".join(causes)
 
 
-def ski_course(args: tuple[int, str]) -> CourseResult:
-    seed, mode = args
-    from autoski.autonomy import Autonomy
+def ski_course(args: tuple[int, str] | tuple[int, str, str]) -> CourseResult:
+    seed, mode = args[0], args[1]
+    tier = args[2] if len(args) > 2 else "easy"
     from autoski.config import Config, replace_path
-    from autoski.runner import run_episode
-    from sim.course import GeneratorSpec, generate_course
+    from autoski.course_tiers import generate
+    from autoski.episode import run_autonomy
 
     config = replace_path(Config(), "perception.mode", mode)
     config = replace_path(config, "controller.torso", "controlled")
-    course = generate_course(seed, GeneratorSpec(obstacles=seed % 3))
-    result = run_episode(course, config, 0, Autonomy(), render=(mode == "vision"))
+    course = generate(seed, tier, gates=8, obstacles=seed % 3, config=Config())  # easy: generate_course's
+    result, _ = run_autonomy(course, config, 0)
     m = result.metrics
     return CourseResult(seed=seed, status=str(m["status"]), gates_passed=int(m["gates_passed"]),
                         gates_total=int(m["gates_total"]), gates_missed=tuple(int(g) for g in m["gates_missed"]),
                         collisions=int(m["obstacle_collisions"]), fell=bool(m["fell"]),
                         fall_reason=str(m.get("fall_reason", "")),
                         min_stability_index=float(m["min_stability_index"] or float("nan")),
-                        error=str(result.error or ""))
+                        error=str(result.error or ""), reference_gates=int(m["reference_gates_passed"]),
+                        missed_possible=tuple(int(g) for g in m["gates_missed_possible"]),
+                        max_speed_mps=float(m["max_speed_mps"] or 0.0))
 
 
-def ski_courses(seeds: list[int], mode: str) -> list[CourseResult]:
+def ski_courses(seeds: list[int], mode: str, tier: str = "easy") -> list[CourseResult]:
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(WORKERS) as pool:
-        return pool.map(ski_course, [(s, mode) for s in seeds], chunksize=1)
+        return pool.map(ski_course, [(s, mode, tier) for s in seeds], chunksize=1)
+
+
+def reference_rate(results: list[CourseResult]) -> float:
+    """Of the gates the reference lines pass, the share the stack passed."""
+    ref = sum(r.reference_gates for r in results)
+    return (ref - sum(len(r.missed_possible) for r in results)) / ref if ref else 0.0
 
 
 def report(results: list[CourseResult], title: str) -> tuple[float, int, int]:

@@ -21,11 +21,11 @@ CFG = Config()
 
 
 def rows_at(xs: np.ndarray, speeds: np.ndarray) -> list[TraceRow]:
-    """Trace rows with only x and speed set (everything else NaN, as a run that does not produce it)."""
+    """Trace rows with x, speed and y = 0.01 x set (everything else NaN, as a run that does not produce it)."""
     rows = []
     for x, v in zip(xs, speeds):
         values: dict[str, object] = {c: math.nan for c in COLUMNS}
-        values.update(x_m=float(x), speed_mps=float(v), planner_status="", skidding=0)
+        values.update(x_m=float(x), y_m=0.01 * float(x), speed_mps=float(v), planner_status="", skidding=0)
         rows.append(trace_row(values))
     return rows
 
@@ -45,6 +45,12 @@ def test_a_gate_the_reference_cannot_pass_does_not_count_against_the_stack(tmp_p
     assert s["reference_gates_passed"] == line.gates_passed
     assert s["gates_vs_reference"] == pytest.approx((line.gates_passed - 1) / line.gates_passed, abs=1e-4)
     assert s["speed_excess_mps"] is None  # no trace
+    assert [m["gate"] for m in s["misses_vs_reference"]] == [own_miss]
+    ref = line.gates[own_miss]
+    assert s["misses_vs_reference"][0] == {"gate": own_miss, "y_m": None, "speed_mps": None,  # never reached
+                                           "reference_y_m": pytest.approx(ref.y_m, abs=1e-3),
+                                           "reference_margin_m": pytest.approx(ref.margin_m, abs=1e-3),
+                                           "reference_speed_mps": pytest.approx(ref.speed_mps, abs=0.01)}
     # only the impossible gate missed: everything physically possible was done
     assert reference_scores(course, CFG, [], [0])["gates_vs_reference"] == 1.0
     assert reference_scores(course, CFG, [], impossible)["gates_missed_possible"] == []
@@ -59,6 +65,14 @@ def test_speed_excess_is_measured_against_the_reference_profile() -> None:
     bump = np.where(np.abs(xs - xs[120]) < 1e-9, 0.8, -0.3)  # 0.3 m/s slower, except 0.8 faster at one point
     s = reference_scores(course, CFG, rows_at(xs, v_ref + bump), [])
     assert s["speed_excess_mps"] == pytest.approx(0.8, abs=1e-3)
+    assert s["misses_vs_reference"] == []
+    # a miss of a gate the trace crossed: the speed and position at the first row at or past the gate's x
+    g = 2
+    gate_x = course.gates[g].x_m
+    first = int(np.nonzero(xs >= gate_x)[0][0])
+    miss = reference_scores(course, CFG, rows_at(xs, v_ref + bump), [g])["misses_vs_reference"]
+    assert miss[0]["gate"] == g and miss[0]["speed_mps"] == pytest.approx(v_ref[first] + bump[first], abs=0.01)
+    assert miss[0]["y_m"] == pytest.approx(0.01 * xs[first], abs=1e-3)
     assert s["gates_vs_reference"] == 1.0 and s["gates_missed_possible"] == [] and s["gates_impossible"] == []
     slower = reference_scores(course, CFG, rows_at(xs, v_ref - 0.3), [])
     assert slower["speed_excess_mps"] == pytest.approx(-0.3, abs=1e-3)

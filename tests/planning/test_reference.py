@@ -28,9 +28,11 @@ from planning.reference import (
     ReferenceProblem,
     ReferenceResult,
     ReferenceStart,
-    ReferenceTerrain,
+    footprint_clearance_m,
     solve_reference,
 )
+from planning.terrain import TerrainGrid
+from sim.simulator import footprint_clearance
 
 CFG = Config()
 SETTINGS = CFG.planner.reference
@@ -47,11 +49,11 @@ LIMITS = limits()
 
 
 def plane(angle_deg: float, length_m: float = 130.0, width_m: float = 30.0, cell_m: float = 1.0,
-          cross_deg: float = 0.0) -> ReferenceTerrain:
+          cross_deg: float = 0.0) -> TerrainGrid:
     xs = np.linspace(0.0, length_m, round(length_m / cell_m) + 1)
     ys = np.linspace(-width_m / 2, width_m / 2, round(width_m / cell_m) + 1)
     heights = -xs[:, None] * math.tan(math.radians(angle_deg)) + ys[None, :] * math.tan(math.radians(cross_deg))
-    return ReferenceTerrain(xs_m=xs, ys_m=ys, heights_m=heights)
+    return TerrainGrid(xs_m=xs, ys_m=ys, heights_m=heights)
 
 
 def problem(gates: list[tuple[float, float]] | tuple[()] = (), *, angle_deg: float = 5.0, finish_x_m: float = 105.0,
@@ -265,6 +267,19 @@ def test_an_irregular_terrain_grid_is_refused() -> None:
     t = plane(5.0)
     xs = t.xs_m.copy()
     xs[3] += 0.3
-    bad = replace(problem(), terrain=ReferenceTerrain(xs_m=xs, ys_m=t.ys_m, heights_m=t.heights_m))
+    bad = replace(problem(), terrain=TerrainGrid(xs_m=xs, ys_m=t.ys_m, heights_m=t.heights_m))
     with pytest.raises(ValueError, match="regular"):
         solve(bad)
+
+
+def test_the_footprint_clearance_is_the_simulators() -> None:
+    """The reference's vectorised footprint test and the simulator's per-tick one (sim/simulator.py) are one rule
+    in two forms: they agree everywhere, inside, outside and at the corners."""
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-3.0, 3.0, 400), rng.uniform(-3.0, 3.0, 400)
+    heading = rng.uniform(-math.pi, math.pi, 400)
+    obstacle = ReferenceObstacle(x_m=0.2, y_m=-0.1, radius_m=0.4)
+    got = footprint_clearance_m(x, y, heading, 0.6, 0.2, obstacle)
+    want = [footprint_clearance(a, b, h, 0.6, 0.2, 0.2, -0.1, 0.4) for a, b, h in zip(x, y, heading)]
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert (got < 0.0).sum() > 10 and (got > 0.0).sum() > 100  # both sides sampled
