@@ -42,9 +42,6 @@ from sim.course import Course
 REPORT_VERSION = 1
 PROFILE_STEP_M = 1.0
 """Spacing along x of the speed profile in ``check.json``."""
-OFF_COURSE_MARGIN_M = 0.5
-"""The simulator ends an episode ``off_course`` when the mid-ski point is beyond half the slope's width minus this
-(sim/simulator.py): the usable |y| of the reference."""
 EXIT_GATES_UNREACHABLE = 1
 
 
@@ -57,7 +54,7 @@ def reference_problem(course: Course, config: Config) -> ReferenceProblem:
         finish_x_m=course.finish_x_m,
         gates=tuple(ReferenceGate(x_m=g.x_m, y_m=g.y_m, width_m=g.width_m) for g in course.gates),
         obstacles=tuple(ReferenceObstacle(x_m=o.x_m, y_m=o.y_m, radius_m=o.radius_m) for o in course.obstacles),
-        y_limit_m=course.slope.width_m / 2.0 - OFF_COURSE_MARGIN_M,
+        y_limit_m=course.slope.usable_half_width_m,  # the simulator's off-course limit
         terrain=TerrainGrid(xs_m=terrain.xs, ys_m=terrain.ys, heights_m=terrain.heights),
     )
 

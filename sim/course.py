@@ -45,6 +45,10 @@ class Bumps:
     wavelength_m: float = fld(8.0, lo=1.0, hi=100.0, unit="m")
 
 
+EDGE_MARGIN_M = 0.5
+"""The skier leaves the slope (an ``off_course`` end) this far inside its edge."""
+
+
 @dataclass(frozen=True)
 class Slope:
     length_m: float = fld(200.0, lo=20.0, hi=2000.0, unit="m")
@@ -53,6 +57,12 @@ class Slope:
     cross_angle_deg: float = fld(0.0, lo=-15.0, hi=15.0, unit="deg")
     profile: tuple[tuple[float, float], ...] = fld([], doc="[[distance downhill m, angle deg], ...]")
     bumps: Bumps = field(default_factory=Bumps)
+
+    @property
+    def usable_half_width_m(self) -> float:
+        """The largest |y| of the mid-ski point on the slope: beyond it an episode ends ``off_course`` (half the
+        width less ``EDGE_MARGIN_M``)."""
+        return self.width_m / 2.0 - EDGE_MARGIN_M
 
     def validate(self) -> None:
         last = -math.inf

@@ -137,7 +137,7 @@ class Simulator:
                       footprint_half_length_m=setup.ski.length_m / 2.0,
                       footprint_half_width_m=setup.robot.footprint_half_width_m(setup.ski),
                       unloaded_n=UNLOADED_FRACTION * dynamics.total_mass_kg * GRAVITY_MPS2,
-                      slope_limit_m=course.slope.width_m / 2.0 - 0.5)
+                      slope_limit_m=course.slope.usable_half_width_m)
         self._ep = ep
         # settle on the snow under the start's static gravity before the clock starts
         dynamics.set_pose(JointCommand(0.0, 0.0, 0.0))

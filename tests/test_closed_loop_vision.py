@@ -11,8 +11,8 @@ import pytest
 from closed_loop_common import report, ski_courses
 
 SEEDS = list(range(100, 120))
-# Measured with the defaults: 159/160, no collision, no fall (a miss, where there is one, is a turn back to a
-# gate right after an obstacle passed on the side away from it, carved too late at 6 m/s). The target:
+# Measured with the defaults: 160/160, no collision, no fall (before the speed-aware planner 159/160: a turn back
+# to a gate right after an obstacle passed on the side away from it, carved too late at 6 m/s). The target:
 GATE_RATE_TARGET = 0.95
 
 
