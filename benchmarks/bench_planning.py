@@ -8,8 +8,8 @@ speed 2 -> 6 m/s) on generated courses with 0, 1 and 2 obstacles, the tracks rep
 (10 Hz) within 25 m and +-40 deg; the recorded inputs are then replayed into a fresh planner and each step
 timed. The planner knows each course's terrain (``build_planner(..., course=...)``), so every replan predicts the
 speed along its line (planning/speed.py; target <= 1 ms median for the replan with it). Prints one JSON object: the
-median, percentiles, the medians of ticks with and without a replan and of the speed prediction alone (a 45 m line,
-46 nodes, on a hard-tier course's terrain).
+median, percentiles, the medians of ticks with and without a replan and of the speed prediction alone (a 45 m line
+with the planner's node spacing, on a hard-tier course's terrain).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from perception.messages import (
     TrackList,
 )
 from planning import PlannerInput
+from planning.planner import PREDICTION_STEP_M
 from planning.speed import SpeedModel, line_speeds
 from planning.terrain import TerrainField, TerrainGrid
 from sim.course import Course, GeneratorSpec, generate_course
@@ -76,12 +77,13 @@ def _record(cfg: Config, course: Course) -> list[PlannerInput]:
 
 
 def _prediction_us(cfg: Config) -> float:
-    """Median time of one speed prediction along a 45 m slalom-like line on a hard-tier course's terrain."""
+    """Median time of one speed prediction along a 45 m slalom-like line on a hard-tier course's terrain, with
+    the planner's node spacing."""
     course = generate_course(7, GeneratorSpec.for_difficulty("hard"))
     grid = course.terrain(cfg.sim.terrain_cell_m)
     field = TerrainField(TerrainGrid(xs_m=grid.xs, ys_m=grid.ys, heights_m=grid.heights))
     model = SpeedModel.from_config(robot=cfg.robot, snow=cfg.snow, air=cfg.air)
-    xs = 40.0 + np.arange(46, dtype=np.float64)
+    xs = 40.0 + PREDICTION_STEP_M * np.arange(round(45.0 / PREDICTION_STEP_M) + 1, dtype=np.float64)
     ys = 2.0 * np.sin(2.0 * math.pi * xs / 24.0)
     times = []
     for _ in range(300):

@@ -204,7 +204,8 @@ class Planner:
         if profile is not None:
             expected = self._bounds.along_profile(*profile, pc.line_bound_fraction)
             px, pv = profile
-            windows = [self._for_speed(w, float(np.interp(w.x_m, px, pv))) for w in windows]
+            at_gates = np.interp([w.x_m for w in windows], px, pv).tolist()
+            windows = [self._for_speed(w, v) for w, v in zip(windows, at_gates)]
         else:
             expected = self._bounds.along_line(predicted.x_m, speed_mps, self._speed_rate_mps2,
                                                pc.line_bound_fraction)
@@ -247,10 +248,11 @@ class Planner:
         vs = self._straight_speed_mps
         if speed_mps <= vs:
             return window
-        r = vs / speed_mps
+        r2 = (vs / speed_mps) ** 2
         lo_m = self._pc.min_window_margin_m
-        margin = lo_m + (window.margin_m - lo_m) * r * r
-        return replace(window.widened(margin), weight=window.weight * r**4)
+        margin = window.margin_m
+        d = max((margin - lo_m) * (1.0 - r2), 0.0)  # margin -> lo_m + (margin - lo_m) r^2
+        return replace(window, lo_y_m=window.lo_y_m - d, hi_y_m=window.hi_y_m + d, weight=window.weight * r2 * r2)
 
     def _update_speed_rate(self, t_s: float, speed_mps: float) -> None:
         if self._last_speed is not None and t_s > self._last_speed[0]:
