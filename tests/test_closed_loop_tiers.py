@@ -17,7 +17,8 @@ from closed_loop_common import reference_rate, report, ski_courses
 SEEDS = list(range(1000, 1008))
 # Measured with the defaults on these seeds: medium 64/64 of the reference's gates, no collision; hard 63/64 and
 # one collision (seed 1007, on slush: obstacles 5.5 and 6 m after gates 0 and 1 on the line out of them, one
-# touched, and gate 2, 6.5 m after the second, missed 1.2 m wide at 4.2 m/s). The targets leave one miss (medium) and two (hard) for another CPU's last bits.
+# touched, and gate 2, 6.5 m after the second, missed 1.2 m wide at 4.2 m/s). The targets leave one miss (medium)
+# and two (hard) for another CPU's last bits.
 TARGETS = {"medium": 0.98, "hard": 0.96}
 MAX_COLLISIONS = {"medium": 0, "hard": 1}
 
