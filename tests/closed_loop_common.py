@@ -3,8 +3,9 @@
 Each course is skied in its own worker process (pybullet's client is per process): the full stack, the
 stability controller with the torso controlled, perception in the given mode, on
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))`` (the easy tier) or the medium or hard tier's course
-of the seed (``autoski.course_tiers.generate``, 8 gates, ``seed % 3`` obstacles). Every episode is scored against
-its course's reference line: a gate the reference cannot pass does not count against the stack.
+of the seed (``autoski.course_tiers.generate``, 8 gates, ``seed % 3`` obstacles). Episodes on the medium and hard
+tiers are scored against their course's reference line: a gate the reference cannot pass does not count against
+the stack.
 """
 
 from __future__ import annotations
@@ -54,22 +55,27 @@ class CourseResult:
 def ski_course(args: tuple[int, str] | tuple[int, str, str]) -> CourseResult:
     seed, mode = args[0], args[1]
     tier = args[2] if len(args) > 2 else "easy"
+    from autoski.autonomy import Autonomy
     from autoski.config import Config, replace_path
     from autoski.course_tiers import generate
     from autoski.episode import run_autonomy
+    from autoski.runner import run_episode
 
     config = replace_path(Config(), "perception.mode", mode)
     config = replace_path(config, "controller.torso", "controlled")
     course = generate(seed, tier, gates=8, obstacles=seed % 3, config=Config())  # easy: generate_course's
-    result, _ = run_autonomy(course, config, 0)
+    if tier == "easy":  # no reference scores needed (saves a reference solve per course)
+        result = run_episode(course, config, 0, Autonomy(), render=(mode == "vision"))
+    else:
+        result, _ = run_autonomy(course, config, 0)
     m = result.metrics
     return CourseResult(seed=seed, status=str(m["status"]), gates_passed=int(m["gates_passed"]),
                         gates_total=int(m["gates_total"]), gates_missed=tuple(int(g) for g in m["gates_missed"]),
                         collisions=int(m["obstacle_collisions"]), fell=bool(m["fell"]),
                         fall_reason=str(m.get("fall_reason", "")),
                         min_stability_index=float(m["min_stability_index"] or float("nan")),
-                        error=str(result.error or ""), reference_gates=int(m["reference_gates_passed"]),
-                        missed_possible=tuple(int(g) for g in m["gates_missed_possible"]),
+                        error=str(result.error or ""), reference_gates=int(m.get("reference_gates_passed", 0)),
+                        missed_possible=tuple(int(g) for g in m.get("gates_missed_possible", ())),
                         max_speed_mps=float(m["max_speed_mps"] or 0.0))
 
 

@@ -2,11 +2,11 @@
 equals the kinetic energy it gained plus the work of base friction, of skidding and of air drag, within 1 %.
 
 The same course twice with the stack (oracle perception): generated course 3 on a constant 10 deg slope (top
-speed about 12.7 m/s). On packed snow (edge grip 0.9) the skis carve; on low grip (0.15: the planner's
-2.75 m/s^2 bound asks the snow for more than its 1.45 m/s^2) they skid in the turns and the skid's work
-appears in the budget. The budget is read back from ``trace.csv`` columns (z_m,
-speed_mps, power_*_w: each power is its control period's work over the period) and from ``metrics.json``'s
-energy keys.
+speed about 12.7 m/s). On packed snow (edge grip 0.9) the skis carve; on low grip (0.1) with a stack that
+believes the snow is packed (its 2.75 m/s^2 bound asks the snow for more than its 0.97 m/s^2; a stack that
+knows the grip keeps within it) they skid in the turns and the skid's work appears in the budget. The budget is
+read back from ``trace.csv`` columns (z_m, speed_mps, power_*_w: each power is its control period's work over the
+period) and from ``metrics.json``'s energy keys.
 """
 
 from __future__ import annotations
@@ -23,14 +23,21 @@ from autoski.config import Config, replace_path
 from autoski.foundation.physics import GRAVITY_MPS2
 from autoski.rundir import write_run
 from autoski.runner import run_episode
-from sim.course import generate_course
+from sim.course import Course, generate_course
+
+
+class _BelievesPackedSnow(Autonomy):
+    """The full stack planning and controlling for packed snow's grip, whatever the snow is."""
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        super().reset(course, replace_path(config, "snow.edge_grip", Config().snow.edge_grip), seed)
 
 
 def _budget(edge_grip: float, out: Path) -> dict[str, float]:
     config = replace_path(replace_path(Config(), "perception.mode", "oracle"), "snow.edge_grip", edge_grip)
     course = generate_course(3)
     course = dataclasses.replace(course, slope=dataclasses.replace(course.slope, profile=(), angle_deg=10.0))
-    result = run_episode(course, config, 0, Autonomy(), render=False)
+    result = run_episode(course, config, 0, _BelievesPackedSnow(), render=False)
     out.mkdir(parents=True)
     write_run(out, course, config, result, label=f"edge grip {edge_grip:g}")
     with (out / "trace.csv").open(newline="", encoding="utf-8") as fh:
@@ -54,9 +61,11 @@ def _error(b: dict[str, float]) -> float:
 
 def test_closed_loop_runs_close_their_energy_balance(tmp_path: Path) -> None:
     carved = _budget(0.9, tmp_path / "packed")
-    skidded = _budget(0.15, tmp_path / "low-grip")
+    skidded = _budget(0.1, tmp_path / "low-grip")
     for b in (carved, skidded):
         assert b["status"] == 1.0 and b["potential_lost"] > 4.0e3
         assert _error(b) < 0.01
     assert carved["skid"] == 0.0 and carved["skid_time"] == 0.0 and carved["max_sideslip_rad"] == 0.0
     assert skidded["skid_time"] > 1.0 and skidded["skid"] > 1.0 and skidded["max_sideslip_rad"] > math.radians(0.5)
+    print(f"skidded: {skidded['skid_time']:.2f} s, {skidded['skid']:.1f} J of {skidded['potential_lost']:.0f} J, "
+          f"balance {100 * _error(skidded):.3f} %; carved balance {100 * _error(carved):.3f} %")

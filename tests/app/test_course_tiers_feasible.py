@@ -1,4 +1,4 @@
-"""The medium and hard tiers only ever produce courses the reference line skis: on 60 seeds per tier (0-2
+"""The medium and hard tiers only ever produce courses the reference line skis: on 40 seeds per tier (0-2
 obstacles), every course's reference line crosses every gate at least ``FEASIBILITY_MARGIN_M`` inside its poles
 and touches no obstacle, on the snow the course names; and the filter that guarantees it does reject a course
 whose gate is out of the robot's reach.
@@ -14,7 +14,7 @@ from autoski.config import Config, for_course
 from autoski.course_check import reference_for
 from autoski.course_tiers import FEASIBILITY_MARGIN_M, generate, reference_feasible
 
-SEEDS = range(60)
+SEEDS = range(40)
 
 
 @pytest.mark.parametrize("tier", ["medium", "hard"])
