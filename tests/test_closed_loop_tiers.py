@@ -3,10 +3,10 @@ gates, obstacles on the line out of a gate, snow from the presets; every course 
 filter), scored against each course's reference line: a gate counts against the stack only if the reference
 passes it.
 
-Seeds 1000-1005 of each tier, ``seed % 3`` obstacles: the first six of the acceptance seeds 1000-1049, chosen
+Seeds 1000-1003 of each tier, ``seed % 3`` obstacles: the first four of the acceptance seeds 1000-1049, chosen
 before any measurement and never tuned on (tuning used seeds 500-529). The full acceptance sweep, with vision and
 every miss's cause, is ``benchmarks/tiers.py`` (docs/benchmarks.md: medium 399/400 of the reference's gates, hard
-398/400 with one collision, 0 falls). Two worker processes; about 40 s on two cores.
+398/400 with one collision, 0 falls). Two worker processes; about 30 s on two cores.
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from __future__ import annotations
 import pytest
 from closed_loop_common import reference_rate, report, ski_courses
 
-SEEDS = list(range(1000, 1006))
-# Measured with the defaults on these seeds: medium 48/48 of the reference's gates, hard 48/48, no collision, no
+SEEDS = list(range(1000, 1004))
+# Measured with the defaults on these seeds: medium 32/32 of the reference's gates, hard 32/32, no collision, no
 # fall (over the 50 acceptance seeds: 399/400 and 398/400, one collision on hard seed 1007). The targets leave one
-# miss (medium) and two (hard) for another CPU's last bits.
-TARGETS = {"medium": 0.97, "hard": 0.95}
+# miss for another CPU's last bits.
+TARGETS = {"medium": 0.96, "hard": 0.96}
 
 
 @pytest.mark.slow
