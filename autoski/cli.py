@@ -31,6 +31,7 @@ from autoski.config import (
     replace_path,
     to_mapping,
 )
+from sim.conditions import PRESETS as CONDITIONS_PRESETS
 
 EXIT_INTERRUPTED = 130
 
@@ -76,6 +77,8 @@ def _config_arg(args: argparse.Namespace) -> Config:
         config = replace_path(config, "controller.torso", args.torso, "--torso")
     if getattr(args, "perception", None):
         config = replace_path(config, "perception.mode", args.perception, "--perception")
+    if getattr(args, "conditions", None):
+        config = replace_path(config, "sim.conditions.preset", args.conditions, "--conditions")
     return config
 
 
@@ -360,6 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="open loop through the stability controller: curvature AMP sin(2 pi t / PERIOD)")
     run.add_argument("--torso", choices=["locked", "controlled"], help="controller.torso")
     run.add_argument("--perception", choices=["vision", "oracle"], help="perception.mode")
+    run.add_argument("--conditions", metavar="PRESET", help=f"sim.conditions.preset ({'|'.join(CONDITIONS_PRESETS)})")
     run.add_argument("--video", action="store_true", help="write camera.mp4 (trunk camera with detections, tracks)")
     run.add_argument("--rerun", metavar="FILE.rrd", help="log frames, detections, tracks, track and scalars for Rerun")
     run.add_argument("--udp", metavar="HOST:PORT",
@@ -388,7 +392,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--every", type=int, default=1, metavar="K", help="keep every K-th camera frame")
     rec.add_argument("--augment", metavar="LIST", help="comma list of noise, exposure, blur")
     rec.add_argument("--distractors", type=int, metavar="N", help="red/blue skier-like distractors in the scene")
-    rec.add_argument("--coco", action="store_true", help="also write coco.json")
+    rec.add_argument("--conditions", metavar="PRESET", help=f"sim.conditions.preset ({'|'.join(CONDITIONS_PRESETS)})")
+    rec.add_argument("--coco", action="store_true",
+                     help="also write coco.json (COCO detection boxes; objects beyond perception.detector.max_range_m "
+                          "are iscrowd, the range in its info)")
     rec.add_argument("--force", action="store_true")
     rec.set_defaults(func=cmd_frames_record)
 

@@ -153,19 +153,27 @@ class Config:
 
 def for_course(config: Config, course: Course) -> Config:
     """The config an episode on ``course`` runs with: ``config`` itself, unless the course names its snow
-    (``snow: ice`` in its file), then with that preset (``SNOW_PRESETS``) as the whole ``snow`` section. Applying
-    it twice changes nothing. A preset that breaks a rule across sections (``sim.contact_friction`` must exceed
-    ``snow.edge_grip``) is a ConfigError naming the course."""
-    if course.snow is None:
+    (``snow: ice`` in its file), then with that preset (``SNOW_PRESETS``) as the whole ``snow`` section, or its
+    conditions (``conditions: fog``), then with that preset as ``sim.conditions.preset`` (parameters the config
+    sets itself keep their values). Applying it twice changes nothing. A preset that breaks a rule across
+    sections (``sim.contact_friction`` must exceed ``snow.edge_grip``) is a ConfigError naming the course."""
+    resolved = config
+    if course.snow is not None:
+        snow = snow_preset(course.snow)
+        if resolved.snow != snow:
+            resolved = dataclasses.replace(resolved, snow=snow)
+    if course.conditions is not None and resolved.sim.conditions.preset != course.conditions:
+        conditions = dataclasses.replace(resolved.sim.conditions, preset=course.conditions)
+        resolved = dataclasses.replace(resolved, sim=dataclasses.replace(resolved.sim, conditions=conditions))
+    if resolved is config:
         return config
-    snow = snow_preset(course.snow)
-    if config.snow == snow:
-        return config
-    resolved = dataclasses.replace(config, snow=snow)
     try:
         resolved.validate()
+        resolved.sim.conditions.validate()
     except ConfigError as exc:
-        raise ConfigError(f"course {course.name}", f"snow: {course.snow}", f"{exc.key}: {exc.reason}") from None
+        what = f"snow: {course.snow}" if exc.key and not exc.key.startswith("skiers") else \
+            f"conditions: {course.conditions}"
+        raise ConfigError(f"course {course.name}", what, f"{exc.key}: {exc.reason}") from None
     return resolved
 
 

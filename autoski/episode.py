@@ -122,6 +122,7 @@ def run_autonomy(course: Course, config: Config, seed: int, *, out: Path | None 
         for hook in setup.hooks:
             hook.close()
     episode.metrics.update(reference_scores(course, config, episode.rows, episode.metrics["gates_missed"]))
+    episode.metrics["conditions"] = config.sim.conditions.name  # the preset, "+" when parameters are overridden
     for hook in setup.hooks:
         episode.metrics.update(hook.metrics())
     points = recorder.points

@@ -5,7 +5,9 @@ renders the trunk camera at its rate and keeps every K-th frame: the RGB image (
 degraded: noise, exposure, blur), its ground-truth label from the segmentation mask
 (``sim.labels``), and a manifest with the camera intrinsics, the course and the seed. ``--coco``
 adds a COCO detection file (gate panels and obstacles as boxes) for users who train learned
-detectors.
+detectors, built by ``perception.coco`` like the ground truth ``autoski perceive`` scores against: objects
+beyond the detector's range (``perception.detector.max_range_m``, written into the file's ``info``) are
+``iscrowd: 1``.
 """
 
 from __future__ import annotations
@@ -19,30 +21,11 @@ import numpy as np
 from autoski.config import Config, for_course, to_mapping, write_text_atomic
 from autoski.runner import Driver, DriverInfo, EpisodeInterrupted, run_episode
 from perception.augment import augment
-from perception.dataset import DatasetWriter, frame_name
+from perception.coco import coco_annotations, coco_ground_truth, coco_image
+from perception.dataset import DatasetWriter, parse_label
 from sim.course import Course
 from sim.labels import frame_label
 from sim.messages import StepResult
-
-COCO_CATEGORIES: list[dict[str, Any]] = [
-    {"id": 1, "name": "red_panel"}, {"id": 2, "name": "blue_panel"}, {"id": 3, "name": "rock"},
-    {"id": 4, "name": "tree"},
-]
-
-
-def _coco_annotations(label: dict[str, Any], image_id: int, next_id: int) -> list[dict[str, Any]]:
-    cat = {str(c["name"]): int(c["id"]) for c in COCO_CATEGORIES}
-    out: list[dict[str, Any]] = []
-    for g in label["gates"]:
-        for box in g["panels_px"]:
-            u0, v0, u1, v1 = box
-            out.append({"category_id": cat[f"{g['color']}_panel"], "bbox": [u0, v0, u1 - u0 + 1, v1 - v0 + 1]})
-    for o in label["obstacles"]:
-        u0, v0, u1, v1 = o["box_px"]
-        out.append({"category_id": cat[o["kind"]], "bbox": [u0, v0, u1 - u0 + 1, v1 - v0 + 1]})
-    for k, a in enumerate(out):
-        a.update({"id": next_id + k, "image_id": image_id, "area": a["bbox"][2] * a["bbox"][3], "iscrowd": 0})
-    return out
 
 
 def record_frames(course: Course, config: Config, seed: int, out: Path, driver: Driver, *, every: int,
@@ -51,6 +34,7 @@ def record_frames(course: Course, config: Config, seed: int, out: Path, driver: 
     names its snow is skied on it, and the manifest's config says so (``autoski.config.for_course``)."""
     config = for_course(config, course)
     cam = config.camera
+    max_range_m = config.perception.detector.max_range_m  # the COCO file's range rule (perception.coco)
     manifest = {
         "camera": {"width_px": cam.width_px, "height_px": cam.height_px, "fx_px": cam.fx_px, "fy_px": cam.fy_px,
                    "cx_px": cam.cx_px, "cy_px": cam.cy_px, "hfov_deg": cam.hfov_deg,
@@ -79,9 +63,8 @@ def record_frames(course: Course, config: Config, seed: int, out: Path, driver: 
         index = writer.add(rgb, label)
         seen["gate_labels"] += len(label["gates"])
         if coco:
-            images.append({"id": index, "file_name": f"frames/{frame_name(index)}.png", "width": cam.width_px,
-                           "height": cam.height_px})
-            annotations.extend(_coco_annotations(label, index, len(annotations) + 1))
+            images.append(coco_image(index, cam.width_px, cam.height_px))
+            annotations.extend(coco_annotations(parse_label(label), index, len(annotations) + 1, max_range_m))
 
     try:
         result = run_episode(course, config, seed, driver, render=True, progress=progress, on_tick=on_tick,
@@ -90,7 +73,6 @@ def record_frames(course: Course, config: Config, seed: int, out: Path, driver: 
         result = stop.result
     writer.close()
     if coco:
-        write_text_atomic(out / "coco.json", json.dumps({"images": images, "annotations": annotations,
-                                                         "categories": COCO_CATEGORIES}))
+        write_text_atomic(out / "coco.json", json.dumps(coco_ground_truth(images, annotations, max_range_m)))
     return {"frames_written": writer.count, "frames_rendered": seen["frames"], "gate_labels": seen["gate_labels"],
             "status": result.status.value}

@@ -22,6 +22,11 @@ class DetectorConfig:
 
     input_order: Literal["rgb", "bgr"] = fld("rgb", doc="channel order of the frames given to the detector")
     saturation_min: float = fld(0.45, lo=0.05, hi=1.0, doc="HSV saturation (0..1) of gate colour pixels")
+    haze_saturation_min: float = fld(0.25, lo=0.05, hi=1.0,
+                                     doc="HSV saturation (0..1) of gate colour pixels in a blob with no pixel above "
+                                         "saturation_min (a panel seen through fog or haze)")
+    chroma_min: float = fld(0.16, lo=0.0, hi=1.0,
+                            doc="chroma (max - min of the channels, 0..1) of those pixels: fog does not lower it")
     value_min: float = fld(0.25, lo=0.0, hi=1.0, doc="HSV value (0..1) of gate colour pixels")
     red_hue_max_deg: float = fld(18.0, lo=1.0, hi=60.0, unit="deg", doc="red: hue <= this or >= 360 - this")
     blue_hue_min_deg: float = fld(200.0, lo=150.0, hi=260.0, unit="deg")
@@ -37,7 +42,7 @@ class DetectorConfig:
                                        "the panel-centre height, in sigmas (skier-like distractors)")
     max_dark_below: float = fld(0.5, lo=0.0, hi=1.0,
                                 doc="largest fraction of dark grey pixels right below a panel (skier-like distractors)")
-    legs_value_max: float = fld(0.3, lo=0.01, hi=1.0,
+    legs_value_max: float = fld(0.45, lo=0.01, hi=1.0,
                                 doc="HSV value (0..1) below which a pixel under a panel is dark (a distractor's legs)")
     legs_saturation_max: float = fld(0.5, lo=0.0, hi=1.0,
                                      doc="saturation (0..1) of the dark pixels' mean colour below which they are "
@@ -82,6 +87,9 @@ class TrackerConfig:
                                doc="process noise: odometry drift relative to the gates")
     odometry_sigma_m: float = fld(0.05, lo=0.0, hi=5.0, unit="m", doc="odometry position noise per frame")
     heading_sigma_deg: float = fld(0.5, lo=0.0, hi=20.0, unit="deg", doc="odometry heading noise per frame")
+    panel_motion_range_fraction: float = fld(0.05, lo=0.0, hi=1.0,
+                                             doc="range sigma over range of a gate measured from a panel that may "
+                                                 "swing and twist in the wind (along the line of sight)")
     width_sigma_m: float = fld(0.6, lo=0.01, hi=10.0, unit="m", doc="prior sigma of a gate width seen alone")
     color_mismatch_cost: float = fld(9.0, lo=0.0, hi=1000.0, doc="added to the assignment cost (chi^2 units)")
     obstacle_merge_m: float = fld(1.5, lo=0.1, hi=10.0, unit="m", doc="obstacle detections this close merge")

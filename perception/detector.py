@@ -28,7 +28,10 @@ of OpenCV calls and the per-blob work is plain floats:
 5. Pairing: two panels of one colour whose outer edges (the poles) stand a plausible gate width apart on
    the snow. A panel cut by the image border, or beside a bigger blob of the other colour (hidden in part),
    only vouches for its partner's side; unpaired whole panels become one-pole detections, their side from
-   the pole appendage or from a cut partner, else UNKNOWN.
+   the pole appendage or from a cut partner, else UNKNOWN. Every accepted panel's box, in a gate or not, goes
+   to ``Detections.panels`` with a score (box-level evaluation, not read by the tracker), and so do panels whose
+   range reads up to ``_PANEL_BOX_RANGE_MARGIN`` times ``max_range_m`` (their box is right where their size
+   range is off), which make no gate.
 6. Obstacles: dark low-saturation blobs (rocks; squat, not under a gate colour) and green blobs (trees),
    measured on their full-resolution pixels: range from the apparent size (apex and front foot of a dome or
    cone of the configured height, independent of the snow's height there) fused with the foot on the snow
@@ -60,6 +63,7 @@ from perception.messages import (
     Mat2,
     ObstacleDetection,
     ObstacleKind,
+    PanelBoxDetection,
     PixelBox,
     PoleDetection,
     PoleSide,
@@ -74,6 +78,16 @@ _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL5 = np.ones((5, 5), np.uint8)
 _ZERO3 = np.zeros(3, np.uint8)
 _SIZE_OUTLIER_SIGMAS = 0.75  # an obstacle's size range this far off its snow-plane range is not trusted
+# a panel whose range reads beyond max_range_m, up to this factor of it, is still reported as a panel box
+# (``Detections.panels``: its box is right even where its size range is off), never in a gate
+_PANEL_BOX_RANGE_MARGIN = 1.25
+_COARSE_RANGE_FACTOR = 1.15  # the half-resolution blob's rough size range: beyond this factor of the range
+# a panel box's score (``_panel_score``): by what the panel made (a gate with both poles: 1), and the fit's quality
+_SCORE_ONE_POLE = 0.9  # a one-pole gate's panel, or one cut by the image border
+_SCORE_HIDDEN = 0.6  # beside a bigger blob of the other colour: partly hidden, or that blob's fringe
+_SCORE_BEYOND = 0.5  # its range reads beyond max_range_m
+_SCORE_SHEAR = 0.6  # shear of the fitted parallelogram (over its height) that halves the score
+_SCORE_WIDTH_PX = 4.0  # fitted width that halves the score
 
 
 @dataclass(slots=True)
@@ -102,6 +116,7 @@ class _Panel:
     base_px: Vec2
     range_source: RangeSource
     range_m: float  # horizontal distance from the S origin to the panel centre
+    beyond_range: bool = False  # its range reads beyond max_range_m (within the margin): a panel box, in no gate
 
 
 def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
@@ -125,6 +140,19 @@ def _cov_along_across(dx: float, dy: float, sigma_along: float, sigma_across: fl
 
 
 IndexArray = npt.NDArray[np.intp]  # pixel indices (np.nonzero)
+
+
+def _panel_box(u: float, v: float, eu: float, ev: float, h_px: float, nu: float, nv: float,
+               cut: float = 0.0) -> PixelBox:
+    """The pixel box of a measured panel parallelogram (centroid (u, v), (eu, ev) half its horizontal edge toward
+    its right side, ``h_px`` tall along the image of the vertical (nv, -nu), (nu, nv) the image "right") in
+    inclusive pixel-centre coordinates like the labels' boxes (pixel i spans i - 0.5 .. i + 0.5). ``cut`` > 0
+    takes that share of the horizontal edge off its left end, < 0 off its right end (a pole's strip)."""
+    cu, cv_ = u + cut * eu, v + cut * ev
+    keep = 1.0 - abs(cut)
+    hu = keep * abs(eu) + 0.5 * h_px * abs(nv)
+    hv = keep * abs(ev) + 0.5 * h_px * abs(nu)
+    return PixelBox(cu - hu + 0.5, cv_ - hv + 0.5, cu + hu - 0.5, cv_ + hv - 0.5)
 
 
 @dataclass(slots=True)
@@ -232,6 +260,8 @@ class GateDetector:
             red_w, blue_w = red_w[::-1], blue_w[::-1]
         self._excess = {GateColor.RED: np.array([red_w], np.float32), GateColor.BLUE: np.array([blue_w], np.float32)}
         self._s_min = round(cfg.saturation_min * 255.0)
+        self._c_min = round(cfg.chroma_min * 255.0)
+        self._s_haze = round(cfg.haze_saturation_min * 255.0)
         self._v_min = round(cfg.value_min * 255.0)
         self._red_hue = round(cfg.red_hue_max_deg / 2.0)  # OpenCV hue is 0..179 (degrees / 2)
         self._blue = (round(cfg.blue_hue_min_deg / 2.0), round(cfg.blue_hue_max_deg / 2.0))
@@ -270,21 +300,78 @@ class GateDetector:
         hsv = cv2.cvtColor(small, self._to_hsv)
         # single-channel thresholds (much cheaper than 3-channel inRange)
         hue, sat, val = cv2.extractChannel(hsv, 0), cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
-        sv = cv2.bitwise_and(cv2.threshold(sat, self._s_min - 1, 255, cv2.THRESH_BINARY)[1],
-                             cv2.threshold(val, self._v_min - 1, 255, cv2.THRESH_BINARY)[1])
-        red = cv2.bitwise_and(sv, cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
-                                                 cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1]))
-        blue = cv2.bitwise_and(sv, _hue_band(hue, *self._blue))
+        # a gate colour: saturated (S >= saturation_min) and not dark; or, in a blob with no saturated pixel at all
+        # (a panel seen through fog or haze, which adds the airlight to every channel and so lowers its saturation
+        # but not its chroma, max - min = S V), chroma >= chroma_min at a lower saturation floor. The mixed pixels
+        # around a saturated blob have that colour too: they are left out (a blob's support is its saturated core)
+        bright = cv2.threshold(val, self._v_min - 1, 255, cv2.THRESH_BINARY)[1]
+        strict = cv2.bitwise_and(cv2.threshold(sat, self._s_min - 1, 255, cv2.THRESH_BINARY)[1], bright)
+        chroma = cv2.multiply(sat, val, scale=1.0 / 255.0)
+        hazy = cv2.bitwise_and(cv2.bitwise_and(cv2.threshold(sat, self._s_haze - 1, 255, cv2.THRESH_BINARY)[1],
+                                               cv2.threshold(chroma, self._c_min - 1, 255, cv2.THRESH_BINARY)[1]),
+                               bright)
+        hazy = cv2.bitwise_and(hazy, cv2.bitwise_not(cv2.dilate(strict, _KERNEL3)))
+        sv = cv2.bitwise_or(strict, hazy)
+        red_hue = cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
+                                 cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1])
+        blue_hue = _hue_band(hue, *self._blue)
+        red = cv2.bitwise_and(sv, red_hue)
+        blue = cv2.bitwise_and(sv, blue_hue)
+        # what may hide a panel, and what no rock is: the saturated pixels of a gate colour
+        red_strict, blue_strict = cv2.bitwise_and(strict, red_hue), cv2.bitwise_and(strict, blue_hue)
         panels: list[_Panel] = []
-        for color, mask, other in ((GateColor.RED, red, blue), (GateColor.BLUE, blue, red)):
+        for color, mask, other in ((GateColor.RED, red, blue_strict), (GateColor.BLUE, blue, red_strict)):
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for cnt in contours:
                 panel = self._panel(color, cnt, mask, other, image, geo)
                 if panel is not None:
                     panels.append(panel)
-        gates = self._pair(panels, geo)
-        obstacles = self._obstacles(hue, sat, val, red, blue, image, geo)
-        return Detections(t_s=t_s, camera=camera_pose, gates=tuple(gates), obstacles=tuple(obstacles))
+        in_range = [p for p in panels if not p.beyond_range]  # only these make gates
+        owner: dict[int, tuple[int | None, PoleSide]] = {}
+        gates = self._pair(in_range, geo, owner)
+        obstacles = self._obstacles(hue, sat, val, red_strict, blue_strict, image, geo)  # not a fringe: a rock
+        return Detections(t_s=t_s, camera=camera_pose, gates=tuple(gates), obstacles=tuple(obstacles),
+                          panels=self._panel_boxes(panels, gates, owner))
+
+    def _panel_boxes(self, panels: list[_Panel], gates: list[GateDetection],
+                     owner: dict[int, tuple[int | None, PoleSide]]) -> tuple[PanelBoxDetection, ...]:
+        """The box of every accepted panel (``owner``: by index among the in-range panels, the gate it went to and
+        its pole's side, from ``_pair``), scored by ``_panel_score``."""
+        out: list[PanelBoxDetection] = []
+        k = 0  # index among the in-range panels (what ``_pair`` was given)
+        for p in panels:
+            gate_index, side = None, p.pole_side
+            if not p.beyond_range:
+                gate_index, side = owner.get(k, (None, p.pole_side))
+                k += 1
+            gate = gates[gate_index] if gate_index is not None else None
+            cut = p.touches_left or p.touches_right
+            out.append(PanelBoxDetection(color=p.color, box_px=self._box_without_pole(p, side),
+                                         score=self._panel_score(p, gate), range_m=p.range_m, cut=cut,
+                                         hidden=p.touches_lr and not cut, beyond_range=p.beyond_range,
+                                         gate_index=gate_index))
+        return tuple(out)
+
+    @staticmethod
+    def _panel_score(p: _Panel, gate: GateDetection | None) -> float:
+        """How sure the detector is of a panel's box, 0..1 (COCO ranks boxes by it): by what the panel made (a
+        gate with both poles; a one-pole gate or a panel cut by the image border; a partly hidden panel; a panel
+        beyond the range) times how well the parallelogram fits. A face-on panel's horizontal edge stands square
+        to the vertical: a fit sheared by more than ``_SCORE_SHEAR`` of its height took in something else (its
+        pole below it, a neighbour) and its box is stretched; a fit narrower than ``_SCORE_WIDTH_PX`` is a few
+        pixels off its box's size."""
+        if p.beyond_range:
+            base = _SCORE_BEYOND
+        elif gate is not None and gate.extent is GateExtent.BOTH_POLES:
+            base = 1.0
+        elif gate is not None or p.touches_left or p.touches_right:
+            base = _SCORE_ONE_POLE
+        else:
+            base = _SCORE_HIDDEN
+        a = 2.0 * (p.eu * p.nu + p.ev * p.nv)  # the fit's horizontal edge, across the vertical and along it
+        b = 2.0 * (p.eu * p.nv - p.ev * p.nu)
+        shear = abs(b) / p.h_px
+        return base / (1.0 + (shear / _SCORE_SHEAR) ** 2) / (1.0 + (_SCORE_WIDTH_PX / max(a, 1e-3)) ** 3)
 
     def _reject(self, reason: str) -> _Panel | None:
         """None, noting why when ``rejections`` collects."""
@@ -316,8 +403,9 @@ class GateDetector:
         # distractors before the full-resolution measurement
         mc = cv2.moments(pole.core, True)
         coarse = mc["m00"] >= 4
+        beyond = False  # its range reads beyond max_range_m (within the margin): a panel box only
         if coarse:
-            reason = self._coarse_rejection(mc, blob, axes, image, geo)
+            reason, beyond = self._coarse_rejection(mc, blob, axes, image, geo)
             if reason is not None:
                 return self._reject(reason)
         measured = self._measure(color, image, pole.core, x, y, axes.du, axes.dv, axes.nu, axes.nv)
@@ -334,9 +422,14 @@ class GateDetector:
         ranged = self._panel_range(geo, ray, axes, u, v, h_px, a, pole, image, check_dark=not coarse)
         if isinstance(ranged, str):
             return self._reject(ranged)
-        lam, sig, range_source = ranged
+        lam, sig, range_source, far = ranged
         panel = self._panel_on_snow(color, blob, axes, pole, measured, ray, lam, sig, range_source, geo)
-        return self._reject(panel) if isinstance(panel, str) else panel
+        if isinstance(panel, str):
+            return self._reject(panel)
+        if beyond or far:
+            self._reject("range (a panel box only)")
+            panel.beyond_range = True
+        return panel
 
     def _panel_blob(self, cnt: MatLike, mask: MatLike, other: MatLike) -> _Blob | str:
         """The blob's box and sides, or why it is no panel: too small, or cut at the top or bottom (height
@@ -387,10 +480,12 @@ class GateDetector:
         return _Appendage(core, pole_side, base_u, base_v)
 
     def _coarse_rejection(self, mc: Moments, blob: _Blob, axes: _ImageAxes, image: U8Image,
-                          geo: FrameGeometry) -> str | None:
+                          geo: FrameGeometry) -> tuple[str | None, bool]:
         """Why the half-resolution blob (its moments ``mc``, at least 4 pixels) is no panel, before any
         full-resolution work: too tall for its width (a pole fragment), a range from its size inconsistent with
-        panel height or too far, or something dark and grey right below it (a skier-like distractor's legs)."""
+        panel height or too far even for a panel box, or something dark and grey right below it (a skier-like
+        distractor's legs); and whether its range is too far for a gate (``_COARSE_RANGE_FACTOR`` times
+        ``max_range_m``) but not for a panel box (that times ``_PANEL_BOX_RANGE_MARGIN``)."""
         cfg = self.cfg
         x, y = blob.x, blob.y
         du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
@@ -399,21 +494,23 @@ class GateDetector:
         c_nn = 4.0 * (nu * nu * mc["mu20"] + 2 * nu * nv * mc["mu11"] + nv * nv * mc["mu02"]) / mc["m00"]
         h_c, a_c = math.sqrt(12.0 * c_dd + 4.0), math.sqrt(12.0 * c_nn + 4.0)
         if not blob.touches_lr and h_c > 1.3 * cfg.max_aspect * a_c:
-            return "coarse shape"
+            return "coarse shape", False
         lam_c, _, _, gap_c = self._ranges(geo, geo.ray(cu_, cv2_), axes.g, h_c, 2.0)
-        if gap_c > 2.0 * cfg.range_consistency or lam_c > 1.15 * cfg.max_range_m:
-            return "coarse range"
+        far = _COARSE_RANGE_FACTOR * cfg.max_range_m
+        if gap_c > 2.0 * cfg.range_consistency or lam_c > _PANEL_BOX_RANGE_MARGIN * far:
+            return "coarse range", False
         if self._dark_below(image, cu_, cv2_, du, dv, h_c, a_c):
-            return "dark below"
-        return None
+            return "dark below", False
+        return None, lam_c > far
 
     def _panel_range(self, geo: FrameGeometry, ray: Vec3, axes: _ImageAxes, u: float, v: float, h_px: float,
                      a_px: float, pole: _Appendage, image: U8Image,
-                     check_dark: bool) -> tuple[float, float, RangeSource] | str:
-        """(range along the centroid ray, its sigma, source): from the panel's height and elevation
-        (``_ranges``), fused with the pole's foot where seen; or why it is no panel: not at panel height (e.g. a
-        skier-like distractor), standing on something dark (``check_dark``: the coarse check did not run), or
-        beyond ``max_range_m``."""
+                     check_dark: bool) -> tuple[float, float, RangeSource, bool] | str:
+        """(range along the centroid ray, its sigma, source, whether beyond ``max_range_m``): from the panel's
+        height and elevation (``_ranges``), fused with the pole's foot where seen; or why it is no panel: not at
+        panel height (e.g. a skier-like distractor), standing on something dark (``check_dark``: the coarse check
+        did not run), or beyond ``_PANEL_BOX_RANGE_MARGIN`` times ``max_range_m`` (up to that: a panel box only,
+        in no gate)."""
         cfg = self.cfg
         lam_s, lam, sig, gap = self._ranges(geo, ray, axes.g, h_px)
         if self.rejections is not None:
@@ -425,9 +522,9 @@ class GateDetector:
         range_source = RangeSource.PANEL
         if pole.side is not PoleSide.UNKNOWN:
             lam, sig, range_source = self._fuse_pole_base(geo, ray, pole, lam, sig)
-        if not lam < cfg.max_range_m:
+        if not lam < _PANEL_BOX_RANGE_MARGIN * cfg.max_range_m:
             return "range"
-        return lam, sig, range_source
+        return lam, sig, range_source, not lam < cfg.max_range_m
 
     def _fuse_pole_base(self, geo: FrameGeometry, ray: Vec3, pole: _Appendage, lam: float,
                         sig: float) -> tuple[float, float, RangeSource]:
@@ -443,6 +540,8 @@ class GateDetector:
         sin_b = abs(base_ray[2])
         sig_b = math.hypot(lam_b * lam_b / max(geo.oz, 1e-3) * 2.0 * self._sigma_theta,
                            self._terrain_sigma(lam_b) / max(sin_b, 1e-3))
+        if abs(lam_from_base - lam) > self.cfg.range_consistency * math.hypot(sig, sig_b):
+            return lam, sig, RangeSource.PANEL  # the "foot" is something else's (a pole behind, a merged blob)
         w0, w1 = 1.0 / (sig * sig), 1.0 / (sig_b * sig_b)
         return (lam * w0 + lam_from_base * w1) / (w0 + w1), 1.0 / math.sqrt(w0 + w1), RangeSource.POLE_BASE
 
@@ -471,8 +570,7 @@ class GateDetector:
             base_px = (bu_, bv_)
         else:
             base_px = (pole.base_u, pole.base_v)
-        x, y, w, h = blob.x, blob.y, blob.w, blob.h
-        box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
+        box = _panel_box(u, v, eu, ev, h_px, nu, nv)  # the measured parallelogram's, its pole's strip included
         return _Panel(color=color, u=u, v=v, nu=nu, nv=nv, eu=eu, ev=ev, h_px=h_px, box=box,
                       touches_lr=blob.touches_lr, touches_left=blob.touches_left, touches_right=blob.touches_right,
                       lam=lam, sigma_lam=sig, depth=depth, ground_left=ground_left, ground_right=ground_right,
@@ -623,12 +721,25 @@ class GateDetector:
             bu, bv, _ = geo.project(*geo.unlevel(ground[0], ground[1]))
             base_px = (bu, bv)
         return PoleDetection(side=side, ground_s_m=ground, cov_s_m2=cov, range_m=math.hypot(ground[0], ground[1]),
-                             range_source=p.range_source, base_px=base_px, panel_box_px=p.box,
+                             range_source=p.range_source, base_px=base_px, panel_box_px=self._box_without_pole(p, side),
                              panel_height_px=p.h_px, touches_border=p.touches_lr)
 
-    def _pair(self, panels: list[_Panel], geo: FrameGeometry) -> list[GateDetection]:
+    def _box_without_pole(self, p: _Panel, side: PoleSide) -> PixelBox:
+        """The panel's box without its pole's strip where the pole's side is known (at the left edge: a left
+        pole), else the measured parallelogram's box."""
+        if side is PoleSide.UNKNOWN:
+            return p.box
+        share = self.gate.pole_diameter_m / (self.gate.panel_width_m + self.gate.pole_diameter_m)
+        return _panel_box(p.u, p.v, p.eu, p.ev, p.h_px, p.nu, p.nv, share if side is PoleSide.LEFT else -share)
+
+    def _pair(self, panels: list[_Panel], geo: FrameGeometry,
+              owner: dict[int, tuple[int | None, PoleSide]] | None = None) -> list[GateDetection]:
         """Pair same-colour panels into gates; a panel cut by the image border only vouches for its partner's
-        side. Unpaired whole panels become one-pole detections."""
+        side. Unpaired whole panels become one-pole detections. ``owner`` (when given) receives, by panel index,
+        the index of the gate the panel went to and its pole's side (a cut panel that vouched: None and its
+        side)."""
+        if owner is None:
+            owner = {}
         gate = self.gate
         cands: list[tuple[float, int, int, float]] = []
         for i, pi in enumerate(panels):
@@ -659,10 +770,13 @@ class GateDetector:
             used.add(j)
             if panels[j].touches_lr:
                 sides[i] = PoleSide.LEFT
+                owner[j] = (None, PoleSide.RIGHT)
                 continue
             if panels[i].touches_lr:
                 sides[j] = PoleSide.RIGHT
+                owner[i] = (None, PoleSide.LEFT)
                 continue
+            owner[i], owner[j] = (len(out), PoleSide.LEFT), (len(out), PoleSide.RIGHT)
             pl = self._pole(panels[i], PoleSide.LEFT, geo)
             pr = self._pole(panels[j], PoleSide.RIGHT, geo)
             cx = 0.5 * (pl.ground_s_m[0] + pr.ground_s_m[0])
@@ -674,6 +788,7 @@ class GateDetector:
             if p.touches_lr or (i in used and i not in sides):
                 continue
             side = sides.get(i, p.pole_side)
+            owner[i] = (len(out), side)
             pole = self._pole(p, side, geo)
             half = 0.5 * gate.nominal_width_m
             if side is PoleSide.UNKNOWN:
@@ -738,7 +853,8 @@ class GateDetector:
         ox, oy = geo.level(geo.ox, geo.oy, geo.oz)
         cx, cy = ox + d_cam * rng.hx, oy + d_cam * rng.hy
         across = max(cfg.lateral_sigma_m, 2.0 * d_cam * self._sigma_theta) + 0.3 * radius
-        box = PixelBox(2.0 * x, 2.0 * y, 2.0 * (x + w) - 1.0, 2.0 * (y + h) - 1.0)
+        xs, ys, x0, y0 = pixels  # the box of its own full-resolution pixels (inclusive, like the labels')
+        box = PixelBox(float(x0 + xs.min()), float(y0 + ys.min()), float(x0 + xs.max()), float(y0 + ys.max()))
         return ObstacleDetection(kind=kind, box_px=box, ground_s_m=(cx, cy), radius_m=radius,
                                  cov_s_m2=_cov_along_across(rng.hx, rng.hy, rng.sigma_m + 0.3 * radius, across),
                                  range_m=math.hypot(cx, cy))

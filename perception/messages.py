@@ -201,13 +201,35 @@ class ObstacleDetection:
 
 
 @dataclass(frozen=True)
+class PanelBoxDetection:
+    """One gate-colour blob the detector accepted as a panel, whether or not it made a gate detection: for
+    box-level evaluation (COCO), never read by the tracker. ``box_px`` is the visible panel's box, without its
+    pole's strip where the pole's side is known (a panel of a gate: its pole's ``panel_box_px``). ``cut``: it
+    touches the left or right image border; ``hidden``: a bigger blob of the other colour beside it may hide part
+    of it (either way it only vouches for its partner's side in a gate); ``beyond_range``: its range reads beyond
+    the detector's ``max_range_m`` (kept up to a margin; in no gate). ``gate_index`` is the index in
+    ``Detections.gates`` of the gate it is a panel of, None when in none."""
+
+    color: GateColor
+    box_px: PixelBox
+    score: float  # 0..1, how sure the detector is that this box is a panel (ranks boxes for AP)
+    range_m: float  # horizontal distance in S to the panel centre's foot, as estimated
+    cut: bool
+    hidden: bool
+    beyond_range: bool
+    gate_index: int | None
+
+
+@dataclass(frozen=True)
 class Detections:
-    """Everything the detector found in one frame, with the camera pose it used."""
+    """Everything the detector found in one frame, with the camera pose it used. ``panels``: the box of every
+    panel it accepted (in a gate or not; for box-level evaluation, not read by the tracker)."""
 
     t_s: float
     camera: CameraPose
     gates: tuple[GateDetection, ...]
     obstacles: tuple[ObstacleDetection, ...]
+    panels: tuple[PanelBoxDetection, ...] = ()
 
 
 @dataclass(frozen=True)

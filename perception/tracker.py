@@ -103,6 +103,13 @@ class GateMeasurementModel:
         xx += k * dy * dy
         xy -= k * dx * dy
         yy += k * dx * dx
+        # a panel moving in the wind (swung, twisted) changes its apparent size: a range error proportional to the
+        # range, along the line of sight, (f r)^2 v v^T with v = (dx, dy) / r
+        f = self.cfg.panel_motion_range_fraction
+        if f > 0.0:
+            xx += f * f * dx * dx
+            xy += f * f * dx * dy
+            yy += f * f * dy * dy
         return wx, wy, [xx, xy, yy]
 
     def measure(self, det: GateDetection, pose: Pose2D) -> list[Measurement]:

@@ -4,9 +4,10 @@ A course is a slope (angle profile along the fall line, cross angle, seeded bump
 gates in order (poles at (x, y +- width/2), red and blue alternating), obstacles (keep-out discs),
 a finish line and, optionally, the snow it is skied on (``snow``: a preset of
 ``autoski.foundation.records.SNOW_PRESETS``; unset, the config's ``snow`` section applies; the application
-resolves it, ``autoski.config.for_course``). ``load_course`` rejects unknown keys, out-of-range values and
-geometry that cannot be skied (gates outside the slope or out of order, an obstacle on a pole) with a
-``ConfigError`` naming the file and the key.
+resolves it, ``autoski.config.for_course``) and the conditions it is seen in (``conditions``: a preset of
+``sim.conditions.PRESETS``, which replaces the config's ``sim.conditions.preset``). ``load_course`` rejects
+unknown keys, out-of-range values and geometry that cannot be skied (gates outside the slope or out of order, an
+obstacle on a pole) with a ``ConfigError`` naming the file and the key.
 
 ``generate_course`` makes courses this robot can physically ski: slopes of 5-9 deg, gate spacing
 and lateral offsets such that the sinusoidal line through the passage points needs no radius
@@ -32,6 +33,7 @@ import numpy as np
 from autoski.foundation.physics import GRAVITY_MPS2
 from autoski.foundation.records import SNOW_PRESETS, SnowPreset
 from autoski.foundation.schema import SEED_MAX, ConfigError, fld, from_mapping, read_yaml, to_mapping, write_yaml
+from sim.conditions import ConditionsPreset
 from sim.terrain import SlopeSpec, Terrain
 
 COURSE_VERSION = 1
@@ -111,6 +113,9 @@ class Course:
     seed: int = fld(0, lo=0, hi=SEED_MAX, doc="terrain noise")
     snow: SnowPreset | None = fld(None, omit_none=True,
                                   doc="the snow skied (a preset of SNOW_PRESETS); unset: the config's snow section")
+    conditions: ConditionsPreset | None = fld(None, omit_none=True,
+                                              doc="the conditions (a preset of sim.conditions.PRESETS); unset: the "
+                                                  "config's sim.conditions")
     slope: Slope = field(default_factory=Slope)
     start: Start = field(default_factory=Start)
     gates: tuple[Gate, ...] = fld([])

@@ -31,10 +31,12 @@ from numpy.typing import NDArray
 
 from autoski.foundation.records import CameraConfig, GateGeometryConfig, RobotConfig, SkiConfig
 from sim.bullet import pb
+from sim.conditions import Conditions, Surface
 from sim.config import SimConfig
 from sim.course import Course
 from sim.robot_model import LINK_NAMES, RobotGeometry, robot_urdf
 from sim.terrain import Terrain
+from sim.weather import PanelGeometry, PanelWind, SkierPath, skier_paths, skier_position
 
 GATE_RGBA = {"red": (0.85, 0.10, 0.10, 1.0), "blue": (0.10, 0.20, 0.85, 1.0)}
 SNOW_RGBA = (0.93, 0.95, 1.0, 1.0)
@@ -123,25 +125,36 @@ class Scene:
     """The render client: terrain tiles, gates, obstacles, distractors and the robot's visual copy."""
 
     def __init__(self, course: Course, terrain: Terrain, rng: np.random.Generator, *, sim: SimConfig,
-                 robot: RobotConfig, ski: SkiConfig, camera: CameraConfig, gate: GateGeometryConfig) -> None:
+                 robot: RobotConfig, ski: SkiConfig, camera: CameraConfig, gate: GateGeometryConfig,
+                 conditions: Conditions | None = None, weather_rng: np.random.Generator | None = None) -> None:
         self.sim = sim
         self.camera = camera
         self.gate = gate
         self.course = course
         self.terrain = terrain
+        self.conditions = conditions if conditions is not None else sim.conditions.resolved
+        weather_rng = weather_rng if weather_rng is not None else rng.spawn(1)[0]
         cam = camera
         self.cid = pb.connect(pb.DIRECT)
         cid = self.cid
         self.labels: dict[int, Label] = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="autoski-scene-")
         # terrain tiles, one body per level of detail (every 1st, 2nd, 4th grid node), all hidden until culled
         levels = [terrain.mesh_tiles(sim.render_tile_m, stride) for stride in LOD_STRIDES]
+        surface = self.conditions.surface
+        texture = (-1 if surface.texture_strength <= 0.0 else
+                   _snow_texture(surface, Path(self._tmp.name) / "snow.png", weather_rng, cid))
         self.tiles: list[tuple[tuple[int, ...], tuple[float, float, float, float]]] = []
         for same_tile in zip(*levels):
             bodies = []
             for verts, tris, _ in same_tile:
+                uv = {} if texture < 0 else {"uvs": (verts[:, :2] / surface.texture_tile_m).tolist()}
                 vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
-                                          rgbaColor=HIDDEN_SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid)
+                                          rgbaColor=HIDDEN_SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid,
+                                          **uv)
                 body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
+                if texture >= 0:
+                    pb.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=cid)
                 self.labels[body] = Label(LabelKind.TERRAIN, -1)
                 bodies.append(body)
             self.tiles.append((tuple(bodies), same_tile[0][2]))
@@ -156,6 +169,8 @@ class Scene:
                                                                        gate.panel_height_m / 2],
                                             rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
                     for c, rgba in GATE_RGBA.items()}
+        self.panels: list[int] = []
+        hinges, inwards = [], []
         for i, g in enumerate(course.gates):
             for k in range(2):
                 base = self.pole_bases[i, k]
@@ -167,6 +182,14 @@ class Scene:
                 pz = float(terrain.height(base[0], py)) + gate.panel_bottom_m + gate.panel_height_m / 2
                 panel = pb.createMultiBody(0.0, -1, panel_vs[g.color], [base[0], py, pz], physicsClientId=cid)
                 self.labels[panel] = Label(LabelKind.PANEL, i, k)
+                self.panels.append(panel)
+                hinges.append((base[0], base[1] + inward * gate.pole_radius_m, pz + gate.panel_height_m / 2))
+                inwards.append(inward)
+        wind = self.conditions.wind
+        self.panel_wind = (PanelWind(PanelGeometry(hinge_w=np.array(hinges, dtype=float).reshape(-1, 3),
+                                                   inward=np.array(inwards, dtype=float), width_m=gate.panel_width_m,
+                                                   height_m=gate.panel_height_m), wind, weather_rng)
+                           if wind.mean_speed_mps > 0.0 and self.panels else None)
         # obstacles
         self.obstacle_positions = np.zeros((len(course.obstacles), 3))
         for i, o in enumerate(course.obstacles):
@@ -198,8 +221,28 @@ class Scene:
             self.labels[b1] = Label(LabelKind.DISTRACTOR, i)
             self.labels[b2] = Label(LabelKind.DISTRACTOR, i)
             self.distractor_positions[i] = (x, y, z)
+        # moving skiers: the same figures, on paths of their own (sim.weather)
+        skiers = self.conditions.skiers
+        self._skier_range = (course.start.x_m, max(course.finish_x_m, course.start.x_m + 20.0))
+        self._skier_half_width = max(course.slope.width_m / 2.0 - 2.0, 1.0)
+        self.skier_paths: tuple[SkierPath, ...] = skier_paths(skiers, self._skier_range, self._skier_half_width,
+                                                              weather_rng)
+        self.skier_bodies: list[tuple[int, int]] = []
+        for i, _path in enumerate(self.skier_paths):
+            color = "red" if weather_rng.random() < 0.5 else "blue"
+            legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
+                                        physicsClientId=cid)
+            jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
+                                          physicsClientId=cid)
+            b1 = pb.createMultiBody(0.0, -1, legs, [0.0, 0.0, -100.0], physicsClientId=cid)
+            b2 = pb.createMultiBody(0.0, -1, jacket, [0.0, 0.0, -100.0], physicsClientId=cid)
+            self.labels[b1] = Label(LabelKind.DISTRACTOR, sim.distractors + i)
+            self.labels[b2] = Label(LabelKind.DISTRACTOR, sim.distractors + i)
+            self.skier_bodies.append((b1, b2))
+        self._time_s: float | None = None
+        if self.skier_paths:
+            self.advance(0.0)
         # the robot's visual copy
-        self._tmp = tempfile.TemporaryDirectory(prefix="autoski-scene-")
         path = Path(self._tmp.name) / "robot.urdf"
         path.write_text(robot_urdf(robot, ski), encoding="utf-8")
         self.robot = pb.loadURDF(str(path), [course.start.x_m, course.start.y_m, 0.0], physicsClientId=cid)
@@ -271,6 +314,31 @@ class Scene:
                     pb.changeVisualShape(bodies[level], -1, rgbaColor=SNOW_RGBA, physicsClientId=self.cid)
                 self._tile_level[k] = level
 
+    def advance(self, t_s: float) -> None:
+        """Move what moves by itself to time ``t_s``: the panels in the wind (advanced from the last call) and the
+        skiers (placed on their paths). Conditions without either: nothing is done."""
+        dt = 0.0 if self._time_s is None else t_s - self._time_s
+        self._time_s = t_s
+        cid = self.cid
+        if self.panel_wind is not None and dt > 0.0:
+            self.panel_wind.advance(dt)
+            centres, rots = self.panel_wind.poses()
+            for body, c, r in zip(self.panels, centres.tolist(), rots):
+                pb.resetBasePositionAndOrientation(body, c, rotation_to_quaternion(r), physicsClientId=cid)
+        for path, (legs, jacket) in zip(self.skier_paths, self.skier_bodies):
+            x, y, heading = skier_position(path, t_s, self._skier_range, self._skier_half_width)
+            z = float(self.terrain.height(x, y))
+            quat = (0.0, 0.0, math.sin(heading / 2.0), math.cos(heading / 2.0))
+            pb.resetBasePositionAndOrientation(legs, [x, y, z + 0.4], quat, physicsClientId=cid)
+            pb.resetBasePositionAndOrientation(jacket, [x, y, z + 1.2], quat, physicsClientId=cid)
+
+    def wind_at(self, index: int = 0) -> tuple[float, float]:
+        """The air's horizontal velocity at a panel (the mean wind, gusting there); (0, 0) in still air."""
+        if self.panel_wind is None:
+            return (0.0, 0.0)
+        v = self.panel_wind.air_velocity()[index]
+        return (float(v[0]), float(v[1]))
+
     def visible_tiles(self) -> int:
         return sum(level >= 0 for level in self._tile_level)
 
@@ -285,10 +353,12 @@ class Scene:
         fwd = pose.rotation_w[:, 2]
         up = -pose.rotation_w[:, 1]
         view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist(), physicsClientId=self.cid)
+        light = self.conditions.light
         w, h, rgba, zbuf, seg = pb.getCameraImage(
-            cam.width_px, cam.height_px, view, self.projection, shadow=0, lightDirection=[0.4, 0.3, 1.0],
-            lightAmbientCoeff=0.75, lightDiffuseCoeff=0.35, lightSpecularCoeff=0.0,
-            renderer=pb.ER_TINY_RENDERER, physicsClientId=self.cid)
+            cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
+            lightDirection=list(light.direction), lightColor=list(light.color), lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0, renderer=pb.ER_TINY_RENDERER,
+            physicsClientId=self.cid)
         rgb: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
                                                          cv2.COLOR_RGBA2RGB), dtype=np.uint8)
         # metric depth from the z-buffer, far near / (far - (far - near) z), in float32, in place
@@ -310,6 +380,26 @@ class Scene:
         u = cam.fx_px * rel[..., 0] / zs + cam.cx_px
         v = cam.fy_px * rel[..., 1] / zs + cam.cy_px
         return np.stack([u, v], axis=-1), front
+
+
+def _snow_texture(surface: Surface, path: Path, rng: np.random.Generator, cid: int) -> int:
+    """A seeded snow texture (256 x 256 px over ``texture_tile_m``): fine grain, ski ruts along the fall line and
+    broad shading, darkening the snow by at most ``texture_strength``; loaded into the render client."""
+    n = 256
+    grain = np.asarray(cv2.GaussianBlur(rng.random((n, n)).astype(np.float32), (3, 3), 0), dtype=np.float32)
+    shade = cv2.resize(rng.random((8, 8)).astype(np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
+    ruts = np.zeros((n, n), np.float32)  # rows: the texture's v (y on the snow); ruts run along x (columns)
+    for _ in range(int(rng.integers(6, 12))):
+        row = int(rng.integers(0, n))
+        width = int(rng.integers(1, 4))
+        ruts[max(row - width, 0):row + width, :] = 1.0
+    ruts = np.asarray(cv2.GaussianBlur(ruts, (5, 5), 0), dtype=np.float32)
+    pattern = 0.35 * (grain - grain.min()) / max(float(np.ptp(grain)), 1e-6) + 0.4 * np.clip(shade, 0.0, 1.0) \
+        + 0.25 * ruts
+    value = 255.0 * (1.0 - surface.texture_strength * np.clip(pattern, 0.0, 1.0))
+    image = np.repeat(value[:, :, None], 3, axis=2).astype(np.uint8)
+    cv2.imwrite(str(path), image)
+    return int(pb.loadTexture(str(path), physicsClientId=cid))
 
 
 def _dome_mesh(radius: float, height: float, n: int = 12) -> dict[str, object]:

@@ -9,7 +9,10 @@ is due) and the truth (pose, loads, true ZMP, gates, collisions, falls), with th
 This mirrors the paper's Simulink loop (Fig. 5): "data of real turn radius are fed to the model of
 interaction, where velocity and vector of gravity are calculated and returned to the skier".
 Every random draw comes from one ``numpy.random.Generator`` seeded in ``reset``: the same course,
-setup and seed give the same episode in any process. ``setup`` (``sim.config.SimulatorSetup``) holds the
+setup and seed give the same episode in any process. The conditions (``sim.conditions``: the panels in the wind,
+the moving skiers, the snow texture, fog, snowfall and the camera's defects applied to each rendered frame by
+``sim.camera_effects``) draw from generators of their own seeded by the same seed, so that an episode without
+them draws exactly what it did before they existed. ``setup`` (``sim.config.SimulatorSetup``) holds the
 sections the simulator reads; the application builds it from its config.
 """
 
@@ -22,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autoski.foundation.physics import GRAVITY_MPS2
+from sim.camera_effects import ImageEffects, RenderedFrame
 from sim.config import SimulatorSetup
 from sim.course import Course
 from sim.dynamics import RobotDynamics, RobotState, quat_to_matrix
@@ -57,6 +61,7 @@ class _Episode:
     terrain: Terrain
     dynamics: RobotDynamics
     scene: Scene | None
+    effects: ImageEffects | None
     skier: SkierState
     frame: LocalFrame
     params: InteractionParams
@@ -81,6 +86,8 @@ class _Episode:
     last_lateral_accel: float = 0.0
     last_heading_rate: float = 0.0
     last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY_MPS2)
+    camera_rotation_before: NDArray[np.float64] | None = None  # the tick before a frame's (motion blur)
+    last_frame_t_s: float = 0.0
     # per-episode constants of the event checks and the sensors
     dt_s: float = 0.01
     camera_every: int = 10
@@ -94,6 +101,14 @@ def skier_rotation(frame: LocalFrame) -> NDArray[np.float64]:
     """Rotation of S in W: columns heading tangent, lateral (left), snow normal."""
     (t0, t1, t2), (l0, l1, l2), (n0, n1, n2) = frame.tangent, frame.lateral, frame.normal
     return np.array([[t0, l0, n0], [t1, l1, n1], [t2, l2, n2]])
+
+
+def _rotation_vector(r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The axis times the angle of a rotation matrix (small and moderate angles)."""
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0)))
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    s = math.sin(angle)
+    return axis * (0.5 if s < 1e-9 else angle / (2.0 * s))
 
 
 def footprint_clearance(x: float, y: float, heading: float, half_length: float, half_width: float,
@@ -124,14 +139,19 @@ class Simulator:
         rng = np.random.default_rng(seed)
         terrain = course.terrain(setup.sim.terrain_cell_m)
         dynamics = RobotDynamics(sim=setup.sim, robot=setup.robot, ski=setup.ski, camera=setup.camera)
+        conditions = setup.sim.conditions.resolved
+        # the conditions draw from streams of their own (the same seed): without them the episode is the same bits
         scene = (Scene(course, terrain, np.random.default_rng([seed, 1]), sim=setup.sim, robot=setup.robot,
-                       ski=setup.ski, camera=setup.camera, gate=setup.gate) if render else None)
+                       ski=setup.ski, camera=setup.camera, gate=setup.gate, conditions=conditions,
+                       weather_rng=np.random.default_rng([seed, 2])) if render else None)
+        effects = (ImageEffects(conditions, setup.camera, np.random.default_rng([seed, 3]))
+                   if render and conditions.image_effects else None)
         st = course.start
         skier = SkierState(x_m=st.x_m, y_m=st.y_m, heading_rad=math.radians(st.heading_deg), speed_mps=st.speed_mps)
         frame = terrain.local_frame(skier.x_m, skier.y_m, skier.heading_rad)
         params = InteractionParams(mass_kg=dynamics.total_mass_kg, ski=setup.ski, snow=setup.snow, air=setup.air)
         ep = _Episode(course=course, setup=setup, rng=rng, terrain=terrain, dynamics=dynamics, scene=scene,
-                      skier=skier, frame=frame, params=params,
+                      effects=effects, skier=skier, frame=frame, params=params,
                       in_collision=tuple(False for _ in course.obstacles),
                       dt_s=1.0 / setup.sim.control_hz, camera_every=setup.sim.control_hz // setup.camera.hz,
                       footprint_half_length_m=setup.ski.length_m / 2.0,
@@ -221,6 +241,8 @@ class Simulator:
         ep.last_effective_gravity = out.effective_gravity_s
         self._update_events(prev_x, prev_y, state)
         due = ep.tick % ep.camera_every == 0
+        if ep.effects is not None and (ep.tick + 1) % ep.camera_every == 0:
+            ep.camera_rotation_before = self.camera_pose_w().rotation_w  # the rate over the next tick: motion blur
         return self._result(state, render_frame=due and ep.scene is not None)
 
     # ---- events -------------------------------------------------------------------------
@@ -301,18 +323,36 @@ class Simulator:
         trunk_pos, trunk_rot = frames[JOINT_TRUNK + 1]
         return ep.scene.camera_pose(trunk_pos, trunk_rot)
 
-    def _render(self) -> CameraFrame:
+    def _render(self) -> CameraFrame | None:
+        """The frame of this tick through the conditions' effects; None when the camera drops it."""
         ep = self._episode
         assert ep.scene is not None
         frames = self.link_frames_w()
         st = ep.dynamics.state
+        t_s = ep.tick / ep.setup.sim.control_hz
+        ep.scene.advance(t_s)
         ep.scene.pose_robot(frames, st.joint_positions)
         pose = ep.scene.camera_pose(*frames[JOINT_TRUNK + 1])
         image = ep.scene.render(pose)
+        rgb = image.rgb
+        if ep.effects is not None:
+            rate_c = np.zeros(3)
+            before = ep.camera_rotation_before
+            if before is not None:  # the camera's rotation over the last tick, in its own frame
+                rate_c = _rotation_vector(before.T @ pose.rotation_w) / ep.dt_s
+            processed = ep.effects.process(RenderedFrame(
+                rgb=rgb, depth_m=image.depth_m, position_w=pose.position_w, rotation_w=pose.rotation_w,
+                angular_rate_c=rate_c, wind_w=np.array(ep.scene.wind_at()), t_s=t_s,
+                dt_s=t_s - ep.last_frame_t_s if ep.frame_index else 1.0 / ep.setup.camera.hz))
+            ep.last_frame_t_s = t_s
+            if processed.rgb is None:
+                ep.frame_index += 1
+                return None
+            rgb = processed.rgb
         origin, rot = self.skier_pose_w()
         pos_s = rot.T @ (pose.position_w - origin)
         rot_s = rot.T @ pose.rotation_w
-        frame = CameraFrame(t_s=ep.tick / ep.setup.sim.control_hz, index=ep.frame_index, rgb=image.rgb,
+        frame = CameraFrame(t_s=t_s, index=ep.frame_index, rgb=rgb,
                             depth_m=image.depth_m, segmentation=image.segmentation, position_w=pose.position_w,
                             rotation_w=pose.rotation_w, position_s=pos_s, rotation_s=rot_s)
         ep.frame_index += 1

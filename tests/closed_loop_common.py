@@ -1,7 +1,8 @@
-"""Shared harness of the closed-loop acceptance tests (issues "Planning" and "Closed-loop autonomy").
+"""Shared harness of the closed-loop acceptance tests.
 
 Each course is skied in its own worker process (pybullet's client is per process): the full stack, the
-stability controller with the torso controlled, perception in the given mode, on
+stability controller with the torso controlled, perception in the given mode, under the given conditions preset
+(``sim.conditions.preset``, clean by default), on
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))`` (the easy tier) or the medium or hard tier's course
 of the seed (``autoski.course_tiers.generate``, 8 gates, ``seed % 3`` obstacles). Episodes on the medium and hard
 tiers are scored against their course's reference line: a gate the reference cannot pass does not count against
@@ -52,9 +53,10 @@ class CourseResult:
         return "; ".join(causes)
 
 
-def ski_course(args: tuple[int, str] | tuple[int, str, str]) -> CourseResult:
+def ski_course(args: tuple[int, str] | tuple[int, str, str] | tuple[int, str, str, str]) -> CourseResult:
     seed, mode = args[0], args[1]
     tier = args[2] if len(args) > 2 else "easy"
+    conditions = args[3] if len(args) > 3 else "clean"
     from autoski.autonomy import Autonomy
     from autoski.config import Config, replace_path
     from autoski.course_tiers import generate
@@ -63,6 +65,7 @@ def ski_course(args: tuple[int, str] | tuple[int, str, str]) -> CourseResult:
 
     config = replace_path(Config(), "perception.mode", mode)
     config = replace_path(config, "controller.torso", "controlled")
+    config = replace_path(config, "sim.conditions.preset", conditions)
     course = generate(seed, tier, gates=8, obstacles=seed % 3, config=Config())  # easy: generate_course's
     if tier == "easy":  # no reference scores needed (saves a reference solve per course)
         result = run_episode(course, config, 0, Autonomy(), render=(mode == "vision"))
@@ -79,10 +82,10 @@ def ski_course(args: tuple[int, str] | tuple[int, str, str]) -> CourseResult:
                         max_speed_mps=float(m["max_speed_mps"] or 0.0))
 
 
-def ski_courses(seeds: list[int], mode: str, tier: str = "easy") -> list[CourseResult]:
+def ski_courses(seeds: list[int], mode: str, tier: str = "easy", conditions: str = "clean") -> list[CourseResult]:
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(WORKERS) as pool:
-        return pool.map(ski_course, [(s, mode, tier) for s in seeds], chunksize=1)
+        return pool.map(ski_course, [(s, mode, tier, conditions) for s in seeds], chunksize=1)
 
 
 def reference_rate(results: list[CourseResult]) -> float:

@@ -127,7 +127,7 @@ def build_matrix(data: Any, source: str, extra_base: Sequence[tuple[str, Any, st
     ``extra_base`` holds (dotted key, value, source) overrides from the command line (``--perception``),
     applied after the file's base; an axis on the same key is an error.
     """
-    defaults = to_mapping(Config())
+    defaults = to_mapping(Config(), keep_none=True)  # every key, the optional ones too
     if data is None:
         data = {"version": MATRIX_VERSION}
     if not isinstance(data, Mapping):

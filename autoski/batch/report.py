@@ -1,9 +1,10 @@
 """The report of one batch: ``index.html`` with PNG plots (matplotlib) and the table of failures, and the
 episode export to Parquet.
 
-Plots: mean gate pass rate by variant (with bootstrap 95 % intervals), the distribution of the minimum
-stability index by variant, the finish times by variant. Failures (not finished, a gate missed, an
-obstacle hit) link to their run directories when the batch was run with ``--runs-dir``. Statuses are
+A summary per variant and per condition (the conditions preset each episode was skied in, ``metrics.json``'s
+``conditions``). Plots: mean gate pass rate by variant and by condition (with bootstrap 95 % intervals), the
+distribution of the minimum stability index by variant, the finish times by variant. Failures (not finished, a
+gate missed, an obstacle hit) link to their run directories when the batch was run with ``--runs-dir``. Statuses are
 counted apart (``off_course`` is not ``fell``; ``episode.counted_status``). Every file is written through
 ``autoski.foundation.schema.atomic_output`` (never half-written under its final name).
 
@@ -36,7 +37,7 @@ from autoski.batch.store import BatchRecord, EpisodeRecord, ResultStore
 from autoski.config import ConfigError, atomic_output, write_text_atomic
 from autoski.plots import save_figure
 
-PLOTS = ("pass_rate_by_variant.png", "stability.png", "finish_times.png")
+PLOTS = ("pass_rate_by_variant.png", "stability.png", "finish_times.png", "pass_rate_by_condition.png")
 PARQUET_PACKAGES = ("pyarrow",)
 PARQUET_INSTALL = "pip install -e '.[parquet]'"
 # the Arrow type of each declared SQL type of the store (``PRAGMA table_info``); anything else is text
@@ -50,11 +51,20 @@ def _by_variant(episodes: Sequence[EpisodeRecord]) -> dict[str, list[EpisodeReco
     return dict(sorted(groups.items()))
 
 
+def _by_condition(episodes: Sequence[EpisodeRecord]) -> dict[str, list[EpisodeRecord]]:
+    """Episodes by the conditions they were skied in (``metrics.json``'s ``conditions``: a preset, ``+`` when
+    parameters of it were overridden; episodes stored before the conditions existed were clean)."""
+    groups: dict[str, list[EpisodeRecord]] = defaultdict(list)
+    for ep in episodes:
+        groups[str(ep.metrics.get("conditions") or "clean")].append(ep)
+    return dict(sorted(groups.items()))
+
+
 def _labels(names: Sequence[str]) -> list[str]:
     return [n if len(n) <= 60 else n[:57] + "..." for n in names]
 
 
-def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> None:
+def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path, what: str = "variant") -> None:
     names = list(groups)
     means: list[float] = []
     lo: list[float] = []
@@ -81,7 +91,7 @@ def _pass_rate_plot(groups: Mapping[str, list[EpisodeRecord]], out: Path) -> Non
     ax.set_xlim(0.0, 1.05)
     ax.invert_yaxis()
     ax.set_xlabel("mean gate pass rate (95% bootstrap interval)")
-    ax.set_title("gate pass rate by variant")
+    ax.set_title(f"gate pass rate by {what}")
     fig.tight_layout()
     save_figure(fig, out)
 
@@ -152,9 +162,9 @@ SUMMARY_HEADER = ("variant", "episodes", *(s.replace("_", " ") for s in STATUSES
 
 
 def _summary_rows(groups: Mapping[str, list[EpisodeRecord]]) -> list[list[str]]:
-    """One row per variant: episodes, the count of each status (``SUMMARY_HEADER``), pass rate, gates passed over
-    the reference line's (summed over the episodes), the largest speed excess over the reference, stability,
-    finish time."""
+    """One row per group (variant or condition): episodes, the count of each status (``SUMMARY_HEADER``), pass
+    rate, gates passed over the reference line's (summed over the episodes), the largest speed excess over the
+    reference, stability, finish time."""
     rows: list[list[str]] = []
     for name, eps in groups.items():
         rates = [v for v in (metric_number(e.metrics.get("gate_pass_rate")) for e in eps) if v is not None]
@@ -180,7 +190,9 @@ def write_report(batch: BatchRecord, episodes: Sequence[EpisodeRecord], out: Pat
     """``out/index.html`` and the PNG plots of the batch; returns the page's path."""
     out.mkdir(parents=True, exist_ok=True)
     groups = _by_variant(episodes)
+    conditions = _by_condition(episodes)
     _pass_rate_plot(groups, out / PLOTS[0])
+    _pass_rate_plot(conditions, out / PLOTS[3], what="condition")
     _distribution_plot(groups, "min_stability_index", "minimum stability index of the episode",
                        "stability (minimum index per episode)", out / PLOTS[1])
     _distribution_plot(groups, "finish_time_s", "finish time [s] (finished episodes)", "finish times", out / PLOTS[2],
@@ -224,8 +236,11 @@ img {{ max-width: 100%; display: block; margin: 1em 0; }}
 {_table(["", ""], meta)}
 <h2>By variant</h2>
 {_table(SUMMARY_HEADER, _summary_rows(groups))}
+<h2>By condition</h2>
+{_table(("condition", *SUMMARY_HEADER[1:]), _summary_rows(conditions))}
 <h2>Plots</h2>
 <img src="{PLOTS[0]}" alt="gate pass rate by variant">
+<img src="{PLOTS[3]}" alt="gate pass rate by condition">
 <img src="{PLOTS[1]}" alt="stability distribution">
 <img src="{PLOTS[2]}" alt="finish times">
 <h2>Failures ({len(failures)})</h2>

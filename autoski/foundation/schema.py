@@ -179,14 +179,14 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], source: str, prefix: str
     return obj
 
 
-def to_mapping(obj: Any) -> Any:
+def to_mapping(obj: Any, keep_none: bool = False) -> Any:
     """The plain YAML-ready form of a config record (tuples become lists; an ``omit_none`` field that is None is
-    left out)."""
+    left out unless ``keep_none``: the form that names every key, for key checks and dotted overrides)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_mapping(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if not (f.metadata.get("omit_none") and getattr(obj, f.name) is None)}
+        return {f.name: to_mapping(getattr(obj, f.name), keep_none) for f in dataclasses.fields(obj)
+                if keep_none or not (f.metadata.get("omit_none") and getattr(obj, f.name) is None)}
     if isinstance(obj, (list, tuple)):
-        return [to_mapping(v) for v in obj]
+        return [to_mapping(v, keep_none) for v in obj]
     return obj
 
 
@@ -340,7 +340,7 @@ def write_yaml(path: Path, data: Any) -> None:
 
 def replace_path(obj: T, dotted: str, value: Any, source: str = "override") -> T:
     """A copy of ``obj`` with the field at ``dotted`` (e.g. ``snow.friction_coefficient``) set, validated."""
-    data = to_mapping(obj)
+    data = to_mapping(obj, keep_none=True)
     node = data
     parts = dotted.split(".")
     for part in parts[:-1]:

@@ -102,6 +102,16 @@ def test_bad_cli_values(tmp_path: Path, course_file: Path) -> None:
     one_line_error(autoski("course", "generate", "--seed", "1", "--gates", "0", "--out", str(tmp_path / "g.yaml"),
                            cwd=tmp_path), "--gates")
     one_line_error(autoski("run", "--bogus", cwd=tmp_path), "--bogus")
+    one_line_error(autoski("frames", "record", "--course", str(course_file), "--conditions", "storm", "--out",
+                           str(tmp_path / "f"), cwd=tmp_path), "--conditions", "'storm' is not one of clean|overcast")
+    assert not (tmp_path / "f").exists()
+
+
+def test_bad_conditions_in_a_config_file(tmp_path: Path, course_file: Path) -> None:
+    cfg = tmp_path / "config.yaml"
+    cfg.write_text("sim:\n  conditions:\n    preset: fog\n    fog: {visibility_m: -5}\n", encoding="utf-8")
+    one_line_error(autoski("run", "--course", str(course_file), "--config", str(cfg), "--out", str(tmp_path / "o"),
+                           cwd=tmp_path), str(cfg), "sim.conditions.fog.visibility_m", "[0, 100000] m")
 
 
 def test_config_errors_in_library() -> None:

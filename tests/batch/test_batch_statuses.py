@@ -88,3 +88,26 @@ def test_resume_reruns_interrupted_episodes(tmp_path: Path) -> None:
         eps = store.episodes("resume")
     assert summary.stored_before == 2 and summary.ran == 2 and summary.stored == 3  # the interrupted one, the new
     assert "interrupted" not in {e.status for e in eps} and len(eps) == 3
+
+
+def test_report_breaks_the_results_down_by_condition(tmp_path: Path) -> None:
+    plan = small_plan("conditions", (0, 6))
+    outcomes = []
+    for k, (conditions, rate) in enumerate([("clean", 1.0), ("clean", 1.0), ("fog", 0.75), ("fog", 0.5),
+                                            ("combined+", 1.0), (None, 1.0)]):
+        outcome = synthetic_outcome("finished", rate=rate)
+        if conditions is not None:  # the last: an episode stored before the conditions existed (clean)
+            outcome.metrics["conditions"] = conditions
+        outcomes.append(outcome)
+        assert k < len(plan.tasks)
+    with ResultStore(tmp_path / "r.db") as store:
+        store_synthetic(store, plan, outcomes)
+        index = report_batch(store, "conditions", tmp_path / "report")
+    page = index.read_text(encoding="utf-8")
+    assert "<h2>By condition</h2>" in page and (tmp_path / "report" / "pass_rate_by_condition.png").is_file()
+    rows = {m.group(1): re.findall(r"<td>(.*?)</td>", m.group(2))
+            for m in re.finditer(r"<tr><td>([a-z+]+)</td>(.*?)</tr>", page.split("<h2>By condition</h2>")[1])}
+    assert set(rows) == {"clean", "fog", "combined+"}
+    counts = {name: dict(zip(SUMMARY_HEADER[1:], cells)) for name, cells in rows.items()}
+    assert counts["clean"]["episodes"] == "3" and counts["fog"]["episodes"] == "2"
+    assert float(counts["fog"]["mean gate pass rate"]) == 0.625  # (0.75 + 0.5) / 2

@@ -188,7 +188,8 @@ def test_tentative_track_that_misses_its_window_is_dropped() -> None:
 
 
 def test_confirmed_track_deleted_after_misses_in_view_only() -> None:
-    cfg = TrackerConfig(confirm_hits=1, delete_misses=4)
+    # still panels (no range error from wind): one detection localises the gate at 14 m well enough to confirm
+    cfg = TrackerConfig(confirm_hits=1, delete_misses=4, panel_motion_range_fraction=0.0)
     trk = GateTracker(CAM, CFG.perception.gate, cfg)
     trk.update(_frame(0.0, _gate(10.0, 0.0), _gate(12.0, 14.0, GateColor.BLUE)), POSE)  # second: outside FOV
     for k in range(1, 4):
