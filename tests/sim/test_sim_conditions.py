@@ -110,7 +110,7 @@ def test_moving_skiers_move_and_are_never_gates() -> None:
         after = pb.getBasePositionAndOrientation(legs, physicsClientId=scene.cid)[0]
         speed = scene.skier_paths[0].speed_mps
         moved = float(np.hypot(after[0] - before[0], after[1] - before[1]))
-        assert 0.0 < moved  # it moved (wrapping or bouncing at the slope's edges keeps it within speed x time)
+        assert moved > 0.0  # it moved (wrapping or bouncing at the slope's edges keeps it within speed x time)
         assert moved <= speed * (10.0 - 0.4) + 1e-6 or moved > 0.5 * COURSE.slope.length_m
         kinds = {scene.labels[b].kind for pair in scene.skier_bodies for b in pair}
         assert kinds == {LabelKind.DISTRACTOR}
