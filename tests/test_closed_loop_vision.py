@@ -2,8 +2,8 @@
 
 ``generate_course(seed, GeneratorSpec(obstacles=seed % 3))``, seeds 100-115: at least 95 % of the gates
 passed, no fall, no obstacle collision. The failures are printed with their causes (run with ``-s``). Two
-worker processes; a vision episode takes about 6-10 s of wall time, so about 1-2 minutes on two cores. The sweep over seeds 100-119
-(160/160 gates) is ``benchmarks/tiers.py``.
+worker processes; a vision episode takes about 6-10 s of wall time, so about 1-2 minutes on two cores. The
+sweep over seeds 100-119 (160/160 gates) is ``benchmarks/tiers.py``.
 """
 
 from __future__ import annotations
