@@ -86,6 +86,12 @@ def udp_receiver() -> Iterator[socket.socket]:
         rx.close()
 
 
+def _default_sigint() -> None:
+    """The child starts with Ctrl-C's default action, as from a terminal, whatever disposition the test worker's
+    process has (an ignored SIGINT is inherited across exec)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def receive(rx: socket.socket, timeout_s: float) -> TelemetryPacket | None:
     ready, _, _ = select.select([rx], [], [], timeout_s)
     return TelemetryPacket.decode(rx.recv(PACKET_SIZE)) if ready else None
@@ -97,7 +103,7 @@ def test_ctrl_c_keeps_trace_and_metrics_with_status_interrupted(tmp_path: Path) 
         proc = subprocess.Popen([sys.executable, "-m", "autoski.cli", "run", "--seed", "1", "--perception", "oracle",
                                  "--udp", f"127.0.0.1:{rx.getsockname()[1]}", "--out", str(out)],
                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                env=os.environ | {"PYTHONPATH": str(ROOT)})
+                                env=os.environ | {"PYTHONPATH": str(ROOT)}, preexec_fn=_default_sigint)
         packets = []
         while len(packets) < 10:  # one second of skiing at the camera rate: the loop is running
             packet = receive(rx, 120.0)

@@ -44,7 +44,14 @@ def stored(db: Path, name: str) -> int:
 
 def start(db: Path, name: str, cwd: Path) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "autoski.cli", *batch_args(db, name), "--quiet"], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_default_sigint)
+
+
+def _default_sigint() -> None:
+    """The batch starts with Ctrl-C's default action, as from a terminal, whatever disposition the test worker's
+    process has (an ignored SIGINT is inherited across exec)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def wait_for(db: Path, name: str, count: int, proc: subprocess.Popen[str], limit_s: float = 120.0) -> int:
