@@ -100,6 +100,53 @@ class SineCurvature:
         return {"mode": "none"}
 
 
+class PerceptionStage:
+    """The closed loop's perception: the source of the config (vision or oracle) updated on every camera frame
+    (vision) or every camera period (oracle: ticks 0, n, 2n, ... with n = control_hz / camera.hz), and the track
+    list in force. One per episode (``reset``); ``update`` once per control tick, in tick order."""
+
+    def __init__(self) -> None:
+        self.pipeline: PerceptionPipeline | None = None
+        self.tracks = TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=())
+        self._frames_every = 10
+        self._tick = 0
+        self._confirmed = (self.tracks, 0)  # the last track list and its number of confirmed tracks
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self.pipeline = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
+        self.tracks = self.pipeline.source.empty()
+        self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
+        self._tick = 0
+        self._confirmed = (self.tracks, 0)
+
+    def update(self, result: StepResult, odometry: Pose2D) -> Detections | None:
+        """Perceive the tick's step result when a frame or an oracle period is due; the frame's detections (vision,
+        on camera ticks), else None. ``tracks`` is the track list in force after it."""
+        assert self.pipeline is not None
+        oracle_due = self.pipeline.mode is PerceptionMode.ORACLE and self._tick % self._frames_every == 0
+        self._tick += 1
+        detections = None
+        if result.observation.frame is not None or oracle_due:
+            report = self.pipeline.update(result, odometry)
+            self.tracks, detections = report.tracks, report.detections
+        return detections
+
+    @property
+    def confirmed(self) -> int:
+        """The number of confirmed tracks in the track list in force (counted once per new list)."""
+        if self._confirmed[0] is not self.tracks:  # the tracks change at the camera rate
+            self._confirmed = (self.tracks, len(self.tracks.confirmed()))
+        return self._confirmed[1]
+
+    def summary(self) -> dict[str, Any]:
+        return self.pipeline.summary() if self.pipeline is not None else {"mode": "none"}
+
+
+def odometry_pose(obs: Observation) -> Pose2D:
+    """The odometry's pose of S in W, as perception and the planner read it."""
+    return Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
+
+
 class Autonomy:
     """The closed loop's brain: perception (vision or oracle) at the camera rate, the planner and the
     stability controller every control tick. One instance per episode (``reset`` builds the parts)."""
@@ -107,11 +154,7 @@ class Autonomy:
     def __init__(self) -> None:
         self._planner: Planner | None = None
         self._controller: StabilityController | None = None
-        self._perception: PerceptionPipeline | None = None
-        self._tracks = TrackList(t_s=0.0, source=PerceptionMode.ORACLE, tracks=())
-        self._frames_every = 10
-        self._tick = 0
-        self._confirmed = (self._tracks, 0)  # the last track list and its number of confirmed tracks
+        self._perception = PerceptionStage()
 
     def needs_camera(self, config: Config) -> bool:
         """Vision reads the trunk camera; the oracle does not."""
@@ -120,34 +163,24 @@ class Autonomy:
     def reset(self, course: Course, config: Config, seed: int) -> None:
         self._planner = build_planner(config, course=course)
         self._controller = build_controller(config)
-        self._perception = PerceptionPipeline(course, config, np.random.default_rng([seed, 3]))
-        self._tracks = self._perception.source.empty()
-        self._frames_every = max(1, config.sim.control_hz // config.camera.hz)
-        self._tick = 0
-        self._confirmed = (self._tracks, 0)
+        self._perception.reset(course, config, seed)
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
-        assert self._planner is not None and self._controller is not None and self._perception is not None
+        assert self._planner is not None and self._controller is not None
         obs = result.observation
-        odo = Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
-        oracle_due = self._perception.mode is PerceptionMode.ORACLE and self._tick % self._frames_every == 0
-        self._tick += 1
-        detections = None
-        if obs.frame is not None or oracle_due:
-            report = self._perception.update(result, odo)
-            self._tracks, detections = report.tracks, report.detections
-        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
-                                               tracks=self._tracks))
-        if self._confirmed[0] is not self._tracks:  # the tracks change at the camera rate
-            self._confirmed = (self._tracks, len(self._tracks.confirmed()))
+        odo = odometry_pose(obs)
+        perception = self._perception
+        detections = perception.update(result, odo)
+        tracks = perception.tracks
+        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps, tracks=tracks))
         kappa = plan.kappa_cmd_1pm
         out = self._controller.step(controller_input(obs, kappa))
         return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
-                                                tracks_confirmed=self._confirmed[1], detections=detections,
-                                                tracks=self._tracks, passages=plan.passages)
+                                                tracks_confirmed=perception.confirmed, detections=detections,
+                                                tracks=tracks, passages=plan.passages)
 
     def summary(self) -> dict[str, Any]:
-        return self._perception.summary() if self._perception is not None else {"mode": "none"}
+        return self._perception.summary()
 
 
 @dataclass(frozen=True)

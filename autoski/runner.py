@@ -126,6 +126,70 @@ def _row(result: StepResult, cmd: JointCommand, info: DriverInfo) -> TraceRow:
         "power_drag_w": tr.power_drag_w})
 
 
+class EpisodeLoop:
+    """One episode stepped a control tick at a time: the simulator, the driver and the trace. ``run_episode`` runs
+    it to the end; the Gymnasium environment (``autoski.gym``) steps it between an agent's decisions. One tick:
+    the driver turns the last step result into a joint command, the trace records the row, ``on_tick`` sees the
+    result with the driver's info, and the simulator advances one control period under the command."""
+
+    def __init__(self, course: Course, config: Config, seed: int, driver: Driver, *, render: bool,
+                 on_tick: FrameHook | None = None) -> None:
+        self.course = course
+        self.config = config
+        self.seed = seed
+        self.driver = driver
+        self.render = render
+        self.on_tick = on_tick
+        self.sim = Simulator()
+        self.rows: list[TraceRow] = []
+        self._result: StepResult | None = None
+
+    @property
+    def result(self) -> StepResult:
+        """The last step result (the observation the next tick acts on)."""
+        if self._result is None:
+            raise RuntimeError("call start() first")
+        return self._result
+
+    @property
+    def last(self) -> StepResult | None:
+        """The last step result; None before ``start`` (or when the simulator's reset failed)."""
+        return self._result
+
+    def start(self, on_reset: Callable[[Simulator], None] | None = None) -> StepResult:
+        """Reset the simulator on the course, hand it to ``on_reset``, then reset the driver."""
+        result = self.sim.reset(self.course, self.config.simulator_setup, self.seed, render=self.render)
+        self._result = result
+        if on_reset is not None:
+            on_reset(self.sim)
+        self.driver.reset(self.course, self.config, self.seed)
+        return result
+
+    def tick(self) -> StepResult:
+        """One control period (the episode must be running)."""
+        result = self.result
+        cmd, info = self.driver.act(result)
+        self.rows.append(_row(result, cmd, info))
+        if self.on_tick is not None:
+            self.on_tick(result, info)
+        self._result = self.sim.step(cmd)
+        return self._result
+
+    def end_row(self) -> None:
+        """The trace's last row: the final step result under the targets in force (once the episode is over)."""
+        if self._result is not None:
+            self.rows.append(_row(self._result, self.sim.dynamics.targets, DriverInfo()))
+
+    def metrics(self, status: EpisodeStatus, wall_time_s: float) -> dict[str, Any]:
+        """``metrics.json``'s entries of the episode so far (``autoski.metrics``)."""
+        last = self._result
+        return episode_metrics(self.course, self.config, status, self.rows, last.truth if last else None,
+                               wall_time_s, self.driver.summary())
+
+    def close(self) -> None:
+        self.sim.close()
+
+
 def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, render: bool,
                 progress: bool = False, on_tick: FrameHook | None = None,
                 on_reset: Callable[[Simulator], None] | None = None, on_end: EndHook | None = None) -> EpisodeResult:
@@ -138,8 +202,7 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
     (``autoski.config.for_course``).
     """
     config = for_course(config, course)
-    sim = Simulator()
-    rows: list[TraceRow] = []
+    loop = EpisodeLoop(course, config, seed, driver, render=render, on_tick=on_tick)
     wall0 = time.perf_counter()
     status = EpisodeStatus.ERROR
     error = ""
@@ -149,29 +212,21 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
                desc=course.name, leave=False)
     with _InterruptAtTick() as stop:
         try:
-            result = sim.reset(course, config.simulator_setup, seed, render=render)
+            result = loop.start(on_reset)
             last = result
-            if on_reset is not None:
-                on_reset(sim)
-            driver.reset(course, config, seed)
             status = result.status
             done_m = 0
             while result.status is EpisodeStatus.RUNNING:
                 if stop.requested:
                     break
-                cmd, info = driver.act(result)
-                rows.append(_row(result, cmd, info))
-                if on_tick is not None:
-                    on_tick(result, info)
-                result = sim.step(cmd)
+                result = loop.tick()
                 last = result
                 status = result.status
                 ahead = int(result.truth.x_m - course.start.x_m)
                 if ahead > done_m:
                     bar.update(ahead - done_m)
                     done_m = ahead
-            if last is not None:
-                rows.append(_row(last, sim.dynamics.targets, DriverInfo()))
+            loop.end_row()
             if status is EpisodeStatus.RUNNING:  # the loop stopped on Ctrl-C
                 status, interrupted = EpisodeStatus.INTERRUPTED, True
             if status is EpisodeStatus.ERROR:
@@ -184,14 +239,15 @@ def run_episode(course: Course, config: Config, seed: int, driver: Driver, *, re
             error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
         finally:
             bar.close()
+            last = loop.last  # also when the driver's reset failed after the simulator's
             try:
                 if on_end is not None and last is not None:
                     on_end(last)
             finally:
-                sim.close()
+                loop.close()
     wall = time.perf_counter() - wall0
-    metrics = episode_metrics(course, config, status, rows, last.truth if last else None, wall,
-                              driver.summary())
+    metrics = loop.metrics(status, wall)
+    rows = loop.rows
     if error:
         metrics["error"] = error.splitlines()[0] if error else ""
     episode = EpisodeResult(status=status, metrics=metrics, rows=rows, error=error)

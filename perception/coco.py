@@ -17,8 +17,8 @@ middle of its pole bases on the snow; both panels take it), for an obstacle, cam
 above, never instead of them). Beyond the range rule, ground truth the detector does not claim to find by its own
 limits is ``iscrowd: 1`` too: a box smaller than the smallest blob it keeps (``perception.detector.min_panel_area_px``
 for a panel, ``min_obstacle_area_px`` for a rock or a tree; the pixels of the box, which is what its test counts),
-and a panel box on the top or bottom image row (a panel cut there: its height is unknown, and the detector
-measures no such panel).
+and a panel box on the top or bottom image row smaller than ``min_cut_panel_area_px`` (a panel cut there: its height
+is unknown, and the detector keeps only the box of a big one, in no gate).
 
 **Detections.** Every panel the detector accepted (``Detections.panels``: in a gate or not, cut by the image
 border, partly hidden, or with a range that reads beyond ``max_range_m``), its box with its score (how sure the
@@ -51,21 +51,24 @@ RANGE_RULE = "ground truth farther than max_range_m from the camera is iscrowd: 
 OBSTACLE_SCORE = 1.0  # obstacle detections carry no score
 CLAIMS_RULE = ("and ground truth the detector does not claim is iscrowd: 1 too: a box of fewer pixels than its "
                "smallest blob (min_panel_area_px for a panel, min_obstacle_area_px for a rock or a tree), a panel box "
-               "on the top or bottom image row (cut there: the detector measures no such panel)")
+               "on the top or bottom image row (cut there: its height is unknown) smaller than min_cut_panel_area_px")
 
 
 @dataclass(frozen=True)
 class DetectorClaims:
     """What the detector claims to find, besides its range (module docstring): boxes of at least its smallest blob,
-    panels whose full height is in the image (``height_px`` rows)."""
+    panels whose full height is in the image (``height_px`` rows) or, cut by its top or bottom row, at least
+    ``min_cut_panel_area_px``."""
 
     min_panel_area_px: float
     min_obstacle_area_px: float
     height_px: int
+    min_cut_panel_area_px: float
 
     @staticmethod
     def of(cfg: DetectorConfig, height_px: int) -> DetectorClaims:
-        return DetectorClaims(float(cfg.min_panel_area_px), float(cfg.min_obstacle_area_px), height_px)
+        return DetectorClaims(float(cfg.min_panel_area_px), float(cfg.min_obstacle_area_px), height_px,
+                              float(cfg.min_cut_panel_area_px))
 
     def claims(self, category_id: int, bbox: Sequence[float]) -> bool:
         """Whether the detector claims to find the ground-truth box ``bbox`` (COCO ``[u, v, w, h]``) of
@@ -74,7 +77,8 @@ class DetectorClaims:
         panel = category_id in (CATEGORY_ID["red_panel"], CATEGORY_ID["blue_panel"])
         if w * h < (self.min_panel_area_px if panel else self.min_obstacle_area_px):
             return False
-        return not (panel and (v <= 0.0 or v + h >= self.height_px))
+        cut = panel and (v <= 0.0 or v + h >= self.height_px)
+        return not cut or w * h >= self.min_cut_panel_area_px
 
 
 def _coco_box(u0: float, v0: float, u1: float, v1: float) -> list[float] | None:
@@ -122,7 +126,8 @@ def coco_ground_truth(images: Sequence[dict[str, Any]], annotations: Sequence[di
                             "max_range_m": max_range_m, "range_rule": RANGE_RULE}
     if claims is not None:
         info.update(claims_rule=CLAIMS_RULE, min_panel_area_px=claims.min_panel_area_px,
-                    min_obstacle_area_px=claims.min_obstacle_area_px)
+                    min_obstacle_area_px=claims.min_obstacle_area_px,
+                    min_cut_panel_area_px=claims.min_cut_panel_area_px)
     return {"info": info, "images": list(images), "annotations": list(annotations),
             "categories": [dict(c) for c in CATEGORIES]}
 

@@ -32,6 +32,9 @@ class DetectorConfig:
     blue_hue_min_deg: float = fld(200.0, lo=150.0, hi=260.0, unit="deg")
     blue_hue_max_deg: float = fld(260.0, lo=200.0, hi=300.0, unit="deg")
     min_panel_area_px: int = fld(10, lo=1, hi=10000, unit="px", doc="smallest colour blob kept")
+    min_cut_panel_area_px: int = fld(400, lo=1, hi=100000, unit="px",
+                                     doc="smallest box of a blob cut by the top or bottom image border kept as a "
+                                         "panel box (its height unknown: in no gate)")
     max_range_m: float = fld(30.0, lo=2.0, hi=200.0, unit="m", doc="farthest gate reported")
     min_fill: float = fld(0.6, lo=0.0, hi=1.0, doc="blob area over its fitted parallelogram (rectangularity)")
     min_aspect: float = fld(0.9, lo=0.1, hi=10.0, doc="panel height/width, lower bound")
@@ -48,10 +51,16 @@ class DetectorConfig:
                                      doc="saturation (0..1) of the dark pixels' mean colour below which they are "
                                          "grey (legs; a tree behind is green)")
     dark_value_max: float = fld(0.5, lo=0.05, hi=0.95, doc="HSV value (0..1) below which a pixel is dark")
+    rock_contrast_min: float = fld(0.3, lo=0.05, hi=0.95,
+                                   doc="or darker than this fraction below the mean value of its image row (the "
+                                       "snow at that distance: in fog a rock's contrast fades with range while the "
+                                       "snow and the airlight stay bright)")
     rock_saturation_max: float = fld(0.45, lo=0.05, hi=1.0, doc="dark pixels less saturated than this are rock")
     tree_hue_min_deg: float = fld(70.0, lo=30.0, hi=180.0, unit="deg")
     tree_hue_max_deg: float = fld(170.0, lo=60.0, hi=200.0, unit="deg")
     tree_saturation_min: float = fld(0.35, lo=0.05, hi=1.0)
+    tree_haze_saturation_min: float = fld(0.1, lo=0.0, hi=1.0,
+                                          doc="or at least this saturated where dark (a tree hazed by fog)")
     min_obstacle_area_px: int = fld(24, lo=1, hi=10000, unit="px")
     obstacle_height_m: float = fld(0.45, lo=0.05, hi=5.0, unit="m",
                                    doc="rock height assumed for its range from its apparent size")

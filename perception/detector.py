@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -86,8 +87,18 @@ _COARSE_RANGE_FACTOR = 1.15  # the half-resolution blob's rough size range: beyo
 _SCORE_ONE_POLE = 0.9  # a one-pole gate's panel, or one cut by the image border
 _SCORE_HIDDEN = 0.6  # beside a bigger blob of the other colour: partly hidden, or that blob's fringe
 _SCORE_BEYOND = 0.5  # its range reads beyond max_range_m
+_SCORE_CUT_TB = 0.7  # cut by the top or bottom image border (its height unknown): a box only
 _SCORE_SHEAR = 0.6  # shear of the fitted parallelogram (over its height) that halves the score
 _SCORE_WIDTH_PX = 4.0  # fitted width that halves the score
+
+
+class _DarkLevels(NamedTuple):
+    """A frame's levels for the obstacles, at half resolution: the mean value of each row (the snow at that
+    distance), the value at most of a dark pixel in each row, and the saturated green pixels."""
+
+    row_v: npt.NDArray[np.float32]
+    dark_v: npt.NDArray[np.float32]
+    tree_strict: MatLike
 
 
 @dataclass(slots=True)
@@ -166,6 +177,7 @@ class _Blob:
     touches_left: bool  # touches the left image border
     touches_right: bool
     touches_lr: bool  # either, or beside a bigger blob of the other colour
+    cut_tb: bool = False  # touches the top or bottom image border: its height is unknown, a box only
 
 
 @dataclass(slots=True)
@@ -270,6 +282,8 @@ class GateDetector:
         self._legs_hi = np.full(3, max(0, round(cfg.legs_value_max * 255.0) - 1), np.uint8)
         self._rock_s = round(cfg.rock_saturation_max * 255.0)  # rocks: dark and at most this saturated
         self._tree_s = round(cfg.tree_saturation_min * 255.0)  # trees: green and at least this saturated
+        self._rock_keep = 1.0 - cfg.rock_contrast_min
+        self._tree_haze_s = round(cfg.tree_haze_saturation_min * 255.0)
         self._obstacle_hsv = {
             ObstacleKind.ROCK: (np.array([0, 0, 0], np.uint8), np.array([255, self._rock_s, self._dark_v], np.uint8)),
             ObstacleKind.TREE: (np.array([self._green[0], self._tree_s, 0], np.uint8),
@@ -320,18 +334,21 @@ class GateDetector:
         # what may hide a panel, and what no rock is: the saturated pixels of a gate colour
         red_strict, blue_strict = cv2.bitwise_and(strict, red_hue), cv2.bitwise_and(strict, blue_hue)
         panels: list[_Panel] = []
+        boxes_only: list[PanelBoxDetection] = []
         for color, mask, other in ((GateColor.RED, red, blue_strict), (GateColor.BLUE, blue, red_strict)):
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for cnt in contours:
                 panel = self._panel(color, cnt, mask, other, image, geo)
-                if panel is not None:
+                if isinstance(panel, PanelBoxDetection):
+                    boxes_only.append(panel)
+                elif panel is not None:
                     panels.append(panel)
         in_range = [p for p in panels if not p.beyond_range]  # only these make gates
         owner: dict[int, tuple[int | None, PoleSide]] = {}
         gates = self._pair(in_range, geo, owner)
         obstacles = self._obstacles(hue, sat, val, red_strict, blue_strict, image, geo)  # not a fringe: a rock
         return Detections(t_s=t_s, camera=camera_pose, gates=tuple(gates), obstacles=tuple(obstacles),
-                          panels=self._panel_boxes(panels, gates, owner))
+                          panels=self._panel_boxes(panels, gates, owner) + tuple(boxes_only))
 
     def _panel_boxes(self, panels: list[_Panel], gates: list[GateDetection],
                      owner: dict[int, tuple[int | None, PoleSide]]) -> tuple[PanelBoxDetection, ...]:
@@ -351,6 +368,24 @@ class GateDetector:
                                          hidden=p.touches_lr and not cut, beyond_range=p.beyond_range,
                                          gate_index=gate_index))
         return tuple(out)
+
+    def _cut_panel_box(self, color: GateColor, blob: _Blob, pole: _Appendage) -> PanelBoxDetection | None:
+        """The box of a blob cut by the top or bottom image border (its height, so its range, unknown): its core
+        without the pole's appendage, at full resolution; None when smaller than ``min_cut_panel_area_px`` (a
+        cut fringe of a panel, or of anything of a gate colour)."""
+        ys, xs = np.nonzero(pole.core)
+        if ys.size == 0:
+            self._reject("cut top/bottom")
+            return None
+        u0, v0 = 2 * (blob.x + int(xs.min())), 2 * (blob.y + int(ys.min()))
+        u1, v1 = 2 * (blob.x + int(xs.max())) + 1, 2 * (blob.y + int(ys.max())) + 1
+        if (u1 - u0 + 1) * (v1 - v0 + 1) < self.cfg.min_cut_panel_area_px:
+            self._reject("cut top/bottom")
+            return None
+        self._reject("cut top/bottom (a panel box only)")
+        return PanelBoxDetection(color=color, box_px=PixelBox(float(u0), float(v0), float(u1), float(v1)),
+                                 score=_SCORE_CUT_TB, range_m=math.nan, cut=True, hidden=False, beyond_range=False,
+                                 gate_index=None)
 
     @staticmethod
     def _panel_score(p: _Panel, gate: GateDetection | None) -> float:
@@ -381,8 +416,9 @@ class GateDetector:
 
     # ---------------------------------------------------------------------------------------------
     def _panel(self, color: GateColor, cnt: MatLike, mask: MatLike, other: MatLike,
-               image: U8Image, geo: FrameGeometry) -> _Panel | None:
-        """One half-resolution blob to a panel measured at full resolution, or None (reason in ``rejections``)."""
+               image: U8Image, geo: FrameGeometry) -> _Panel | PanelBoxDetection | None:
+        """One half-resolution blob to a panel measured at full resolution, a panel box only (cut at the top or
+        bottom of the image), or None (reason in ``rejections``)."""
         cfg = self.cfg
         blob = self._panel_blob(cnt, mask, other)
         if isinstance(blob, str):
@@ -399,6 +435,8 @@ class GateDetector:
         if cv2.countNonZero(core) < 2:
             return self._reject("area")
         pole = self._pole_appendage(core, blob, axes)
+        if blob.cut_tb:
+            return self._cut_panel_box(color, blob, pole)
         # coarse geometry from the half-resolution blob: drop pole fragments, far blobs and skier-like
         # distractors before the full-resolution measurement
         mc = cv2.moments(pole.core, True)
@@ -432,15 +470,14 @@ class GateDetector:
         return panel
 
     def _panel_blob(self, cnt: MatLike, mask: MatLike, other: MatLike) -> _Blob | str:
-        """The blob's box and sides, or why it is no panel: too small, or cut at the top or bottom (height
-        unknown)."""
+        """The blob's box and sides, or why it is no panel (too small)."""
         x, y, w, h = cv2.boundingRect(cnt)
         if 4 * w * h < self.cfg.min_panel_area_px:
             return "area"
         Hs, Ws = mask.shape
-        if y <= 0 or y + h >= Hs:
-            return "cut top/bottom"
         touches_left, touches_right = x <= 0, x + w >= Ws
+        if y <= 0 or y + h >= Hs:  # height unknown: a panel box at most
+            return _Blob(x, y, w, h, touches_left, touches_right, True, cut_tb=True)
         # a panel of the other colour right beside it may hide part of it: then, like a panel cut by the image
         # border, it only vouches for its partner's side
         occluded = False
@@ -812,10 +849,21 @@ class GateDetector:
     def _obstacles(self, hue: MatLike, sat: MatLike, val: MatLike, red: MatLike, blue: MatLike, image: U8Image,
                    geo: FrameGeometry) -> list[ObstacleDetection]:
         """Rocks (dark, unsaturated, squat, not under a gate colour) and trees (green), at half resolution."""
-        rock = cv2.bitwise_and(cv2.threshold(val, self._dark_v, 255, cv2.THRESH_BINARY_INV)[1],
-                               cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
-        tree = cv2.bitwise_and(_hue_band(hue, *self._green),
-                               cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
+        # dark: below an absolute value, or a contrast below the row's mean (the snow at that distance)
+        row_v = cv2.resize(val, (1, val.shape[0]), interpolation=cv2.INTER_AREA)[:, 0].astype(np.float32)
+        dark_v = np.maximum(row_v * self._rock_keep, self._dark_v)
+        dark = np.where(val <= dark_v[:, None], np.uint8(255), np.uint8(0))
+        rock = cv2.bitwise_and(dark, cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
+        # green and saturated; or, away from those (a hazed tree: fog lowers the saturation, not the hue), green,
+        # dark and less saturated
+        green = _hue_band(hue, *self._green)
+        tree_strict = cv2.bitwise_and(green, cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
+        tree_hazy = cv2.bitwise_and(cv2.bitwise_and(green, dark),
+                                    cv2.threshold(sat, self._tree_haze_s - 1, 255, cv2.THRESH_BINARY)[1])
+        tree = cv2.bitwise_or(tree_strict, cv2.bitwise_and(tree_hazy, cv2.bitwise_not(cv2.dilate(tree_strict,
+                                                                                                  _KERNEL3))))
+        rock = cv2.bitwise_and(rock, cv2.bitwise_not(tree))
+        levels = _DarkLevels(row_v, dark_v, tree_strict)
         colored = cv2.bitwise_or(red, blue)
         out: list[ObstacleDetection] = []
         for kind, mask in ((ObstacleKind.ROCK, rock), (ObstacleKind.TREE, tree)):
@@ -823,13 +871,13 @@ class GateDetector:
                 continue
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for cnt in contours:
-                det = self._obstacle(kind, cnt, mask, colored, image, geo)
+                det = self._obstacle(kind, cnt, mask, colored, image, geo, levels)
                 if det is not None:
                     out.append(det)
         return out
 
     def _obstacle(self, kind: ObstacleKind, cnt: MatLike, mask: MatLike, colored: MatLike, image: U8Image,
-                  geo: FrameGeometry) -> ObstacleDetection | None:
+                  geo: FrameGeometry, levels: _DarkLevels) -> ObstacleDetection | None:
         """One half-resolution blob of ``kind``'s colour to an obstacle on the snow, or None."""
         cfg = self.cfg
         x, y, w, h = cv2.boundingRect(cnt)
@@ -839,7 +887,9 @@ class GateDetector:
         axes = _image_axes(geo, geo.ray(cu, cv_))
         if axes is None:
             return None
-        pixels = self._obstacle_pixels(kind, mask, image, x, y, w, h)
+        hazed = kind is ObstacleKind.TREE and not cv2.countNonZero(levels.tree_strict[y:y + h, x:x + w])
+        pixels = self._obstacle_pixels(kind, mask, image, (x, y, w, h), int(levels.dark_v[y:y + h].max()),
+                                       float(levels.row_v[y:y + h].mean()), hazed)
         if pixels is None:
             return None
         ext = _obstacle_extent(geo, axes, *pixels)
@@ -873,20 +923,37 @@ class GateDetector:
             return False
         return bool(geo.at_height(geo.ray(2.0 * x + w, 2.0 * (y + h) - 0.5), 0.0) < cfg.max_range_m)
 
-    def _obstacle_pixels(self, kind: ObstacleKind, mask: MatLike, image: U8Image, x: int, y: int, w: int,
-                         h: int) -> tuple[IndexArray, IndexArray, int, int] | None:
-        """(columns, rows, patch left, patch top): the blob's own full-resolution pixels of ``kind``'s colour in
-        a patch around its box; None if fewer than 3."""
+    def _obstacle_pixels(self, kind: ObstacleKind, mask: MatLike, image: U8Image, box: tuple[int, int, int, int],
+                         value_max: int, snow_v: float,
+                         hazed: bool) -> tuple[IndexArray, IndexArray, int, int] | None:
+        """(columns, rows, patch left, patch top): the blob's (half-resolution ``box``) own full-resolution pixels
+        of ``kind``'s colour in a patch around its box (``value_max``: the value at most of a dark pixel there); a
+        rock's are those darker than half-way between its darkest pixel and the snow's value ``snow_v`` (half
+        covered: its outline, whatever its contrast); a ``hazed`` tree's those green and dark at a lower saturation;
+        None if fewer than 3."""
+        x, y, w, h = box
         H, W = image.shape[:2]
         x0, y0 = max(0, 2 * x - 2), max(0, 2 * y - 2)
         x1, y1 = min(W, 2 * (x + w) + 2), min(H, 2 * (y + h) + 2)
-        lo_hi = self._obstacle_hsv[kind]
-        sel = cv2.inRange(cv2.cvtColor(image[y0:y1, x0:x1], self._to_hsv), *lo_hi)
+        lo, hi = self._obstacle_hsv[kind]
+        hsv = cv2.cvtColor(image[y0:y1, x0:x1], self._to_hsv)
+        if kind is ObstacleKind.ROCK:
+            sel = cv2.inRange(hsv, lo, np.array([hi[0], hi[1], value_max], np.uint8))
+        elif hazed:
+            sel = cv2.inRange(hsv, np.array([lo[0], self._tree_haze_s, 0], np.uint8),
+                              np.array([hi[0], 255, value_max], np.uint8))
+        else:
+            sel = cv2.inRange(hsv, lo, hi)
         # only this blob's pixels (grown by one): a gate pole or another obstacle in the box does not count
         big = cv2.resize(mask[y:y + h, x:x + w], (2 * w, 2 * h), interpolation=cv2.INTER_NEAREST)
         own = cv2.dilate(cv2.copyMakeBorder(big, 2 * y - y0, y1 - 2 * (y + h), 2 * x - x0, x1 - 2 * (x + w),
                                             cv2.BORDER_CONSTANT, value=0), _KERNEL3)
-        ys, xs = np.nonzero(cv2.bitwise_and(sel, own))
+        sel = cv2.bitwise_and(sel, own)
+        if kind is ObstacleKind.ROCK and cv2.countNonZero(sel):
+            v = cv2.extractChannel(hsv, 2)
+            half = 0.5 * (cv2.minMaxLoc(v, mask=sel)[0] + snow_v)
+            sel = cv2.bitwise_and(cv2.inRange(hsv, lo, np.array([hi[0], hi[1], int(half)], np.uint8)), own)
+        ys, xs = np.nonzero(sel)
         if ys.size < 3:
             return None
         return xs, ys, x0, y0

@@ -25,7 +25,7 @@ def run_example(name: str, *args: str, cwd: Path) -> str:
 def test_the_examples_are_numbered_and_each_is_tested() -> None:
     names = sorted(p.name for p in EXAMPLES.glob("*.py"))
     assert names == ["01_detect_gates.py", "02_track.py", "03_plan_line.py", "04_stability_controller.py",
-                     "05_episode.py", "06_batch.py"]
+                     "05_episode.py", "06_batch.py", "07_gym_expert_vs_random.py", "08_gym_train_sb3.py"]
 
 
 def test_01_detects_the_first_gate(tmp_path: Path) -> None:
@@ -66,3 +66,18 @@ def test_06_runs_both_variants_into_the_store(tmp_path: Path) -> None:
     out = run_example("06_batch.py", str(tmp_path / "r.db"), cwd=tmp_path)
     assert out.count("2 episodes stored") == 2, out
     assert (tmp_path / "r.db").exists()
+
+
+def test_07_the_expert_passes_every_gate_and_scores_above_the_random_policy(tmp_path: Path) -> None:
+    out = run_example("07_gym_expert_vs_random.py", "1", "3", cwd=tmp_path)
+    expert = re.search(r"expert: return ([-\d.]+) .* gates (\d+)/(\d+)", out)
+    random = re.search(r"random: return ([-\d.]+) .* gates (\d+)/(\d+)", out)
+    assert expert and random, out
+    assert expert.group(2) == expert.group(3) == "3", out
+    assert float(random.group(1)) < float(expert.group(1)), out
+
+
+def test_08_trains_with_stable_baselines3_when_the_extra_is_installed(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")  # the optional extra sb3: not installed by make test
+    out = run_example("08_gym_train_sb3.py", "1024", "2", cwd=tmp_path)
+    assert re.search(r"PPO, 1024 steps", out) and re.search(r"trained: return", out), out

@@ -270,10 +270,12 @@ def test_a_badly_placed_box_scored_low_costs_less_ap_than_scored_high() -> None:
 
 def test_the_claims_rule_ignores_what_the_detector_does_not_claim() -> None:
     claims = DetectorClaims.of(DetectorConfig(), H)
-    assert (claims.min_panel_area_px, claims.min_obstacle_area_px, claims.height_px) == (10.0, 24.0, H)
+    assert (claims.min_panel_area_px, claims.min_obstacle_area_px, claims.height_px,
+            claims.min_cut_panel_area_px) == (10.0, 24.0, H, 400.0)
     whole = (100, 50, 109, 61)
     sliver = (120, 50, 120, 58)  # 1 x 9 px: below the smallest blob (10 px)
-    top, bottom = (150, 0, 190, 40), (200, 200, 239, H - 1)  # cut by the top, by the bottom image row
+    # cut by the top image row, 11 x 11 px: below the smallest cut box kept (400 px); cut by the bottom row, 40 x 40
+    top, bottom = (150, 0, 160, 10), (200, 200, 239, H - 1)
     left = (0, 60, 5, 75)  # cut by the left border: the detector reports those
     rock_small = ObstacleLabel(0, "rock", (15.0, 0.0, 1.0), 0.3, (10, 100, 14, 103))  # 5 x 4 = 20 px < 24
     rock = ObstacleLabel(1, "rock", (12.0, 0.0, 1.0), 0.5, (30, 100, 39, 107))
@@ -282,7 +284,7 @@ def test_the_claims_rule_ignores_what_the_detector_does_not_claim() -> None:
     plain = coco_annotations(label, 0, 1, 30.0)
     ruled = coco_annotations(label, 0, 1, 30.0, claims)
     assert [a["iscrowd"] for a in plain] == [0, 0, 0, 0, 0, 1, 0, 0]
-    assert [a["iscrowd"] for a in ruled] == [0, 1, 1, 1, 0, 1, 1, 0]
+    assert [a["iscrowd"] for a in ruled] == [0, 1, 1, 0, 0, 1, 1, 0]
     # the same boxes with the same ids either way: only the iscrowd marks differ
     assert [{k: v for k, v in a.items() if k != "iscrowd"} for a in plain] == \
         [{k: v for k, v in a.items() if k != "iscrowd"} for a in ruled]
@@ -290,10 +292,10 @@ def test_the_claims_rule_ignores_what_the_detector_does_not_claim() -> None:
     assert gt["info"]["claims_rule"] == CLAIMS_RULE and gt["info"]["min_panel_area_px"] == 10.0
     assert "claims_rule" not in coco_ground_truth([coco_image(0, W, H)], plain, 30.0)["info"]
     found = [_result(0, "red_panel", whole, 0.9), _result(0, "red_panel", left, 0.8),
-             _result(0, "rock", rock.box_px, 1.0)]
-    # what the detector found is all it claims: no miss under the rule, three of seven in range without it
+             _result(0, "red_panel", bottom, 0.7), _result(0, "rock", rock.box_px, 1.0)]
+    # what the detector found is all it claims: no miss under the rule, four of seven in range without it
     m = coco_evaluate(gt, found)
-    assert m.overall.ap50 == pytest.approx(1.0) and (m.overall.annotations, m.overall.ignored) == (3, 5)
+    assert m.overall.ap50 == pytest.approx(1.0) and (m.overall.annotations, m.overall.ignored) == (4, 4)
     without = coco_evaluate(coco_ground_truth([coco_image(0, W, H)], plain, 30.0), found)
-    assert without.categories["red_panel"].ar100 == pytest.approx(0.4)
+    assert without.categories["red_panel"].ar100 == pytest.approx(0.6)
     assert without.categories["rock"].ar100 == pytest.approx(0.5)

@@ -119,12 +119,25 @@ def test_obstacles_detected_by_appearance() -> None:
         rocks_trees = [o for o in truth.obstacles if o.range_m > 3.0]
         r = score_obstacle_frame(det.obstacles, [ObstacleTruth(o.obstacle_id, o.kind, o.center_s_m, o.radius_m,
                                                                o.in_view) for o in rocks_trees], crit)
-        tp, fp, fn = tp + r.true_positives, fp + r.false_positives, fn + r.false_negatives
+        tp, fn = tp + r.true_positives, fn + r.false_negatives
         errs.extend(r.center_errors_m)
+        # a false positive: within the scored range, and no obstacle of its kind (at any range) within 10 % of its
+        # range nor within 3 sigma of the position it reports (a far rock's range from a blob 6 px tall is off by
+        # up to a fifth, and says so in its covariance)
+        for o in det.obstacles:
+            if o.range_m > crit.max_range_m + crit.detection_margin_m:
+                continue
+            inv = np.linalg.inv(np.asarray(o.cov_s_m2))
+            explained = False
+            for t in truth.obstacles:
+                dv = np.subtract(t.center_s_m, o.ground_s_m)
+                close = float(np.hypot(*dv)) <= max(1.0, 0.1 * t.range_m) + t.radius_m
+                explained |= t.kind is o.kind and (close or float(dv @ inv @ dv) <= 9.0)
+            fp += not explained
     print(tp, fp, fn, np.median(errs))
     assert tp > 30
     assert tp / (tp + fn) >= 0.8
-    assert tp / (tp + fp) >= 0.8
+    assert tp / (tp + fp) >= 0.9
     assert float(np.median(errs)) <= 0.5
 
 
@@ -263,3 +276,26 @@ def test_far_panel_range_ignores_a_brighter_pole() -> None:
                     assert abs(p.range_m - want) < 0.15 * want, (case, p.range_m, want)
                     ranges.append(p.range_m)
                 assert abs(ranges[0] - ranges[1]) < 0.05 * d, (lean, float(d), y, ranges)
+
+
+def test_panel_cut_by_the_top_of_the_image_gives_a_box_only() -> None:
+    """A gate 2-2.5 m ahead: its panels reach above the image (their height, so their range, unknown). The one in
+    view gives a panel box (for box-level evaluation) matching its visible part, in no gate."""
+    for d in (2.0, 2.5):
+        scene = synth.Scene((synth.Gate(d, 0.3, 4.0, GateColor.RED),))
+        cam = synth.camera_pose(0.0)
+        img, truth = synth.render(CAM, cam, Pose2D(0, 0, 0), scene)
+        u0, v0, u1, v1 = truth.panel_boxes_px[0][1]  # the right pole's panel, cut by the top of the image
+        assert v0 < 0.0 < v1 and u0 < CAM.width_px - 1
+        visible = (max(u0, 0.0), 0.0, min(u1, CAM.width_px - 1.0), v1)
+        det = DET.detect(img, cam, 0.0)
+        assert det.gates == ()
+        assert len(det.panels) == 1
+        p = det.panels[0]
+        assert p.cut and p.gate_index is None and p.color is GateColor.RED
+        b = p.box_px
+        iw = min(b.u1_px, visible[2]) - max(b.u0_px, visible[0]) + 1.0
+        ih = min(b.v1_px, visible[3]) - max(b.v0_px, visible[1]) + 1.0
+        area_b = (b.u1_px - b.u0_px + 1.0) * (b.v1_px - b.v0_px + 1.0)
+        area_t = (visible[2] - visible[0] + 1.0) * (visible[3] - visible[1] + 1.0)
+        assert iw * ih / (area_b + area_t - iw * ih) >= 0.8, (d, b, visible)
