@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autoski.config import Config
-from sim.camera_effects import ImageEffects, RenderedFrame
+from sim.camera_effects import ImageEffects, RenderedFrame, angular_rate_c
 from sim.conditions import PRESETS, Conditions
 from sim.course import generate_course
 from sim.messages import EpisodeStatus, JointCommand
@@ -44,16 +44,6 @@ from sim.simulator import Simulator
 
 COURSE_SEED = 3
 TURN_YAW_RATE_RADPS = 0.6
-
-
-def _angular_rate_c(r_prev: NDArray[np.float64], r_cur: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-    """The angular velocity, in the current optical frame, that turns ``r_prev`` into ``r_cur`` in ``dt``."""
-    rel = r_prev.T @ r_cur  # the current frame in the previous one
-    angle = math.acos(max(-1.0, min(1.0, 0.5 * (float(np.trace(rel)) - 1.0))))
-    if angle < 1e-12 or dt <= 0.0:
-        return np.zeros(3)
-    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2.0 * math.sin(angle))
-    return np.asarray(rel.T @ (axis * angle / dt), dtype=np.float64)
 
 
 def record(sim: Simulator, n_frames: int) -> list[RenderedFrame]:
@@ -73,7 +63,7 @@ def record(sim: Simulator, n_frames: int) -> list[RenderedFrame]:
             dt = f.t_s - prev.t_s
             frames.append(RenderedFrame(rgb=f.rgb, depth_m=f.depth_m, position_w=f.position_w,
                                         rotation_w=f.rotation_w,
-                                        angular_rate_c=_angular_rate_c(prev.rotation_w, f.rotation_w, dt),
+                                        angular_rate_c=angular_rate_c(prev.rotation_w, f.rotation_w, dt),
                                         wind_w=np.zeros(2), t_s=f.t_s, dt_s=dt))
         prev = f
     return frames

@@ -113,6 +113,19 @@ class ProcessedFrame:
         return self.status is FrameStatus.DROPPED
 
 
+def angular_rate_c(r_prev: NDArray[np.float64], r_cur: NDArray[np.float64], dt_s: float) -> NDArray[np.float64]:
+    """The camera's angular velocity (rad/s, optical frame) that turns the rotation ``r_prev`` into ``r_cur`` (camera
+    to world) in ``dt_s``: the axis times the angle of the relative rotation (the axis is the same in both frames),
+    over ``dt_s``. Small and moderate angles; zero when ``dt_s`` is not positive."""
+    if dt_s <= 0.0:
+        return np.zeros(3)
+    rel = r_prev.T @ r_cur
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rel)) - 1.0) / 2.0)))
+    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+    s = math.sin(angle)
+    return axis * (0.5 if s < 1e-9 else angle / (2.0 * s)) / dt_s
+
+
 def ray_length_factor(camera: CameraConfig) -> NDArray[np.float32]:
     """(H, W) the distance along each pixel's ray per metre of depth along the optical axis."""
     u = (np.arange(camera.width_px, dtype=np.float64) - camera.cx_px) / camera.fx_px

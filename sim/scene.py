@@ -212,14 +212,7 @@ class Scene:
             y = side * float(rng.uniform(5.0, course.slope.width_m / 2.0 - 2.0))
             z = float(terrain.height(x, y))
             color = "red" if rng.random() < 0.5 else "blue"
-            legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
-                                        physicsClientId=cid)
-            jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
-                                          physicsClientId=cid)
-            b1 = pb.createMultiBody(0.0, -1, legs, [x, y, z + 0.4], physicsClientId=cid)
-            b2 = pb.createMultiBody(0.0, -1, jacket, [x, y, z + 1.2], physicsClientId=cid)
-            self.labels[b1] = Label(LabelKind.DISTRACTOR, i)
-            self.labels[b2] = Label(LabelKind.DISTRACTOR, i)
+            self._skier_figure(color, (x, y, z), i)
             self.distractor_positions[i] = (x, y, z)
         # moving skiers: the same figures, on paths of their own (sim.weather)
         skiers = self.conditions.skiers
@@ -230,15 +223,7 @@ class Scene:
         self.skier_bodies: list[tuple[int, int]] = []
         for i, _path in enumerate(self.skier_paths):
             color = "red" if weather_rng.random() < 0.5 else "blue"
-            legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
-                                        physicsClientId=cid)
-            jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
-                                          physicsClientId=cid)
-            b1 = pb.createMultiBody(0.0, -1, legs, [0.0, 0.0, -100.0], physicsClientId=cid)
-            b2 = pb.createMultiBody(0.0, -1, jacket, [0.0, 0.0, -100.0], physicsClientId=cid)
-            self.labels[b1] = Label(LabelKind.DISTRACTOR, sim.distractors + i)
-            self.labels[b2] = Label(LabelKind.DISTRACTOR, sim.distractors + i)
-            self.skier_bodies.append((b1, b2))
+            self.skier_bodies.append(self._skier_figure(color, (0.0, 0.0, -100.8), sim.distractors + i))
         self._time_s: float | None = None
         if self.skier_paths:
             self.advance(0.0)
@@ -251,6 +236,21 @@ class Scene:
                                                         cam.near_m, cam.far_m, physicsClientId=cid)
         self._cam_rot_trunk = camera_in_trunk(math.radians(cam.pitch_down_deg))
         self._camera_offset = RobotGeometry.of(robot, cam.mount_above_trunk_m).camera_in_trunk
+
+    def _skier_figure(self, color: str, foot_w: tuple[float, float, float], index: int) -> tuple[int, int]:
+        """A skier-like figure standing at ``foot_w``: dark legs below a jacket of a gate colour, two visual boxes
+        labelled as distractor ``index``; (legs, jacket) bodies."""
+        cid = self.cid
+        x, y, z = foot_w
+        legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
+                                    physicsClientId=cid)
+        jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
+                                      physicsClientId=cid)
+        b1 = pb.createMultiBody(0.0, -1, legs, [x, y, z + 0.4], physicsClientId=cid)
+        b2 = pb.createMultiBody(0.0, -1, jacket, [x, y, z + 1.2], physicsClientId=cid)
+        self.labels[b1] = Label(LabelKind.DISTRACTOR, index)
+        self.labels[b2] = Label(LabelKind.DISTRACTOR, index)
+        return b1, b2
 
     def close(self) -> None:
         if pb.isConnected(self.cid):

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autoski.foundation.physics import GRAVITY_MPS2
-from sim.camera_effects import ImageEffects, RenderedFrame
+from sim.camera_effects import ImageEffects, RenderedFrame, angular_rate_c
 from sim.config import SimulatorSetup
 from sim.course import Course
 from sim.dynamics import RobotDynamics, RobotState, quat_to_matrix
@@ -101,14 +101,6 @@ def skier_rotation(frame: LocalFrame) -> NDArray[np.float64]:
     """Rotation of S in W: columns heading tangent, lateral (left), snow normal."""
     (t0, t1, t2), (l0, l1, l2), (n0, n1, n2) = frame.tangent, frame.lateral, frame.normal
     return np.array([[t0, l0, n0], [t1, l1, n1], [t2, l2, n2]])
-
-
-def _rotation_vector(r: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The axis times the angle of a rotation matrix (small and moderate angles)."""
-    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0)))
-    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    s = math.sin(angle)
-    return axis * (0.5 if s < 1e-9 else angle / (2.0 * s))
 
 
 def footprint_clearance(x: float, y: float, heading: float, half_length: float, half_width: float,
@@ -339,7 +331,7 @@ class Simulator:
             rate_c = np.zeros(3)
             before = ep.camera_rotation_before
             if before is not None:  # the camera's rotation over the last tick, in its own frame
-                rate_c = _rotation_vector(before.T @ pose.rotation_w) / ep.dt_s
+                rate_c = angular_rate_c(before, pose.rotation_w, ep.dt_s)
             processed = ep.effects.process(RenderedFrame(
                 rgb=rgb, depth_m=image.depth_m, position_w=pose.position_w, rotation_w=pose.rotation_w,
                 angular_rate_c=rate_c, wind_w=np.array(ep.scene.wind_at()), t_s=t_s,

@@ -4,13 +4,14 @@ may name a preset; a batch matrix takes conditions keys as axes; every bad value
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import pytest
 
 from autoski.batch.matrix import build_matrix
 from autoski.config import Config, ConfigError, for_course, from_mapping, replace_path, to_mapping
 from sim.conditions import PRESETS, Conditions
+from sim.config import ConditionsConfig
 from sim.course import course_from_mapping, generate_course
 
 
@@ -109,3 +110,16 @@ def test_presets_are_what_the_issue_names() -> None:
                    skiers=PRESETS["clean"].skiers) == PRESETS["overcast"]
     assert combined.wind == PRESETS["wind"].wind and combined.skiers == PRESETS["skiers"].skiers
     assert PRESETS["degraded_camera"].camera.enabled and not PRESETS["clean"].camera.enabled
+
+
+def test_every_parameter_of_the_records_is_a_config_key() -> None:
+    # each config section mirrors its record of sim.conditions field for field, every key unset by default (the
+    # preset's value): a record field missing from its section could not be set from a file
+    cfg = ConditionsConfig()
+    record = Conditions()
+    sections = [f.name for f in fields(record) if f.name != "preset"]
+    assert sections == [f.name for f in fields(cfg) if f.name != "preset"]
+    for name in sections:
+        section, rec = getattr(cfg, name), getattr(record, name)
+        assert [f.name for f in fields(section)] == [f.name for f in fields(rec)], name
+        assert all(getattr(section, f.name) is None for f in fields(section)), name

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from autoski.foundation.records import CameraConfig
-from sim.camera_effects import FrameStatus, ImageEffects, ProcessedFrame, RenderedFrame
+from sim.camera_effects import FrameStatus, ImageEffects, ProcessedFrame, RenderedFrame, angular_rate_c
 from sim.conditions import KOSCHMIEDER, PRESETS, CameraEffects, Conditions, Fog, Snowfall
 
 CAM = CameraConfig()
@@ -353,3 +353,20 @@ def test_drop_rate_within_three_sigma() -> None:
         else:
             assert res.rgb is not None and np.array_equal(res.rgb, rgb)
     assert abs(dropped - p * n) <= 3.0 * math.sqrt(n * p * (1.0 - p))
+
+
+def test_angular_rate_from_two_rotations_is_the_rotation_rate() -> None:
+    # the camera turned at omega (optical frame) for dt: R_cur = R_prev expm([omega dt]x), by Rodrigues' formula
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        omega = rng.normal(0.0, 0.8, 3)
+        dt = 0.1
+        theta = float(np.linalg.norm(omega)) * dt
+        k = omega / np.linalg.norm(omega)
+        kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        rel = np.eye(3) + math.sin(theta) * kx + (1.0 - math.cos(theta)) * kx @ kx
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        r_prev = q * np.sign(np.linalg.det(q))  # a proper rotation
+        np.testing.assert_allclose(angular_rate_c(r_prev, r_prev @ rel, dt), omega, atol=1e-9)
+    assert not angular_rate_c(np.eye(3), np.eye(3), 0.1).any()
+    assert not angular_rate_c(np.eye(3), rel, 0.0).any()
