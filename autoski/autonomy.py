@@ -20,7 +20,7 @@ from autoski.trace import TraceRow
 from control.controller import StabilityController
 from control.messages import ControllerInput, ControllerOutput
 from perception.messages import Detections, PerceptionMode, Pose2D, TrackList
-from planning.messages import Passage, PlannerInput
+from planning.messages import Passage, PlannerInput, PlannerOutput
 from planning.planner import Planner
 from planning.terrain import TerrainGrid
 from sim.course import Course
@@ -147,40 +147,64 @@ def odometry_pose(obs: Observation) -> Pose2D:
     return Pose2D(obs.odometry.x_m, obs.odometry.y_m, obs.odometry.heading_rad)
 
 
+def reads_camera(config: Config) -> bool:
+    """Whether the perception of ``config`` reads the trunk camera: vision does, the oracle does not."""
+    return PerceptionMode(config.perception.mode) is PerceptionMode.VISION
+
+
+class Guidance:
+    """Perception (``PerceptionStage``) and the planner, stepped together every control tick: the closed loop's
+    guidance, which ``Autonomy`` hands to the stability controller and the Gymnasium expert policy
+    (``autoski.gym.policies.ExpertPolicy``) gives as its action. One per episode (``reset`` builds the planner)."""
+
+    def __init__(self) -> None:
+        self.perception = PerceptionStage()
+        self._planner: Planner | None = None
+
+    def reset(self, course: Course, config: Config, seed: int) -> None:
+        self._planner = build_planner(config, course=course)
+        self.perception.reset(course, config, seed)
+
+    def step(self, result: StepResult) -> tuple[PlannerOutput, Detections | None]:
+        """Perceive the tick's step result (when a frame or an oracle period is due) and plan on the tracks in
+        force: the plan and the frame's detections (None off camera ticks)."""
+        assert self._planner is not None
+        obs = result.observation
+        odo = odometry_pose(obs)
+        detections = self.perception.update(result, odo)
+        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
+                                               tracks=self.perception.tracks))
+        return plan, detections
+
+
 class Autonomy:
     """The closed loop's brain: perception (vision or oracle) at the camera rate, the planner and the
     stability controller every control tick. One instance per episode (``reset`` builds the parts)."""
 
     def __init__(self) -> None:
-        self._planner: Planner | None = None
+        self._guidance = Guidance()
         self._controller: StabilityController | None = None
-        self._perception = PerceptionStage()
 
     def needs_camera(self, config: Config) -> bool:
         """Vision reads the trunk camera; the oracle does not."""
-        return PerceptionMode(config.perception.mode) is PerceptionMode.VISION
+        return reads_camera(config)
 
     def reset(self, course: Course, config: Config, seed: int) -> None:
-        self._planner = build_planner(config, course=course)
+        self._guidance.reset(course, config, seed)
         self._controller = build_controller(config)
-        self._perception.reset(course, config, seed)
 
     def act(self, result: StepResult) -> tuple[JointCommand, DriverInfo]:
-        assert self._planner is not None and self._controller is not None
-        obs = result.observation
-        odo = odometry_pose(obs)
-        perception = self._perception
-        detections = perception.update(result, odo)
-        tracks = perception.tracks
-        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps, tracks=tracks))
+        assert self._controller is not None
+        plan, detections = self._guidance.step(result)
+        perception = self._guidance.perception
         kappa = plan.kappa_cmd_1pm
-        out = self._controller.step(controller_input(obs, kappa))
+        out = self._controller.step(controller_input(result.observation, kappa))
         return joint_command(out), control_info(out, kappa, planner_status=str(plan.status.value),
                                                 tracks_confirmed=perception.confirmed, detections=detections,
-                                                tracks=tracks, passages=plan.passages)
+                                                tracks=perception.tracks, passages=plan.passages)
 
     def summary(self) -> dict[str, Any]:
-        return self._perception.summary()
+        return self._guidance.perception.summary()
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from autoski.autonomy import (
     controller_input,
     joint_command,
     odometry_pose,
+    reads_camera,
 )
 from autoski.config import Config, for_course, load_config, replace_path
 from autoski.course_tiers import generate
@@ -56,7 +57,6 @@ from autoski.gym.topview import top_view
 from autoski.reference_score import reference_scores
 from autoski.runner import DriverInfo, EpisodeLoop
 from control.controller import StabilityController
-from perception.messages import PerceptionMode
 from planning.limits import CurvatureBounds, ski_kappa_max_1pm
 from sim.course import Course, check_closed_loop_course, load_course
 from sim.messages import EpisodeStatus, JointCommand, StepResult
@@ -225,8 +225,7 @@ class SlalomEnv(gymnasium.Env[dict[str, NDArray[Any]], Action]):
         self._course, self._course_seed, self._episode_config = course, episode_seed, config
         renders = (self.options.observation == "camera" or (self.render_mode == "rgb_array"
                    and self.options.render_view == "camera")
-                   or (self.options.observation == "tracks"
-                       and PerceptionMode(config.perception.mode) is PerceptionMode.VISION)
+                   or (self.options.observation == "tracks" and reads_camera(config))
                    or any(lst.needs_camera(config) for lst in self._listeners))
         self._perception = PerceptionStage() if self.options.observation == "tracks" else None
         self._driver = ActionDriver(self.options.action)

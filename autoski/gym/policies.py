@@ -1,7 +1,7 @@
 """Baseline policies of ``autoski/Slalom-v0`` and a scorer.
 
-- ``ExpertPolicy``: the stack's own perception and planner (``autoski.autonomy.PerceptionStage`` and
-  ``build_planner``: what ``autoski run`` drives with) as a policy for the ``curvature`` action. It sees every
+- ``ExpertPolicy``: the stack's own perception and planner (``autoski.autonomy.Guidance``: what ``autoski run``
+  drives with) as a policy for the ``curvature`` action. It sees every
   control tick's step result through the environment's tick listener and steps the planner on each, as the stack
   does; its action is the planner's curvature command at the decision. At ``decision_hz`` = ``sim.control_hz``
   (100 Hz) the episode is the one ``autoski run`` skis on the same course and seed; at 10 Hz each command is held
@@ -21,12 +21,9 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
-from autoski.autonomy import PerceptionStage, build_planner, odometry_pose
+from autoski.autonomy import Guidance, reads_camera
 from autoski.config import Config
 from autoski.gym.env import SlalomEnv
-from perception.messages import PerceptionMode
-from planning.messages import PlannerInput
-from planning.planner import Planner
 from sim.course import Course
 from sim.messages import StepResult
 
@@ -48,34 +45,26 @@ class ExpertPolicy:
         if inner.options.action != "curvature":
             raise ValueError(f"the expert gives the curvature action, not {inner.options.action!r}")
         self._low, self._high = inner.action_box.low, inner.action_box.high
-        self._perception = PerceptionStage()
-        self._planner: Planner | None = None
+        self._guidance = Guidance()
         self.kappa_cmd_1pm = 0.0
         inner.add_tick_listener(self)
 
     def needs_camera(self, config: Config) -> bool:
-        return PerceptionMode(config.perception.mode) is PerceptionMode.VISION
+        return reads_camera(config)
 
     def reset(self, course: Course, config: Config, seed: int) -> None:
-        self._planner = build_planner(config, course=course)
-        self._perception.reset(course, config, seed)
+        self._guidance.reset(course, config, seed)
         self.kappa_cmd_1pm = 0.0
 
     def observe(self, result: StepResult) -> None:
-        assert self._planner is not None
-        obs = result.observation
-        odo = odometry_pose(obs)
-        self._perception.update(result, odo)
-        plan = self._planner.step(PlannerInput(t_s=obs.t_s, odometry_w=odo, speed_mps=obs.speed_mps,
-                                               tracks=self._perception.tracks))
-        self.kappa_cmd_1pm = plan.kappa_cmd_1pm
+        self.kappa_cmd_1pm = self._guidance.step(result)[0].kappa_cmd_1pm
 
     def __call__(self, observation: dict[str, NDArray[Any]]) -> NDArray[np.float64]:
         return np.asarray(np.clip(np.array([self.kappa_cmd_1pm]), self._low, self._high), dtype=np.float64)
 
     def summary(self) -> dict[str, Any]:
         """Its perception's numbers (the metrics' ``perception`` entry)."""
-        return self._perception.summary()
+        return self._guidance.perception.summary()
 
 
 class RandomPolicy:
