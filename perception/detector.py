@@ -284,8 +284,8 @@ class GateDetector:
         self._tree_s = round(cfg.tree_saturation_min * 255.0)  # trees: green and at least this saturated
         self._rock_keep = 1.0 - cfg.rock_contrast_min
         self._tree_haze_s = round(cfg.tree_haze_saturation_min * 255.0)
-        self._obstacle_hsv = {
-            ObstacleKind.ROCK: (np.array([0, 0, 0], np.uint8), np.array([255, self._rock_s, self._dark_v], np.uint8)),
+        self._obstacle_hsv = {  # a rock's value bound is its blob's (``_obstacle_pixels``)
+            ObstacleKind.ROCK: (np.array([0, 0, 0], np.uint8), np.array([255, self._rock_s, 255], np.uint8)),
             ObstacleKind.TREE: (np.array([self._green[0], self._tree_s, 0], np.uint8),
                                 np.array([self._green[1], 255, 255], np.uint8)),
         }
