@@ -79,6 +79,10 @@ def _config_arg(args: argparse.Namespace) -> Config:
         config = replace_path(config, "perception.mode", args.perception, "--perception")
     if getattr(args, "conditions", None):
         config = replace_path(config, "sim.conditions.preset", args.conditions, "--conditions")
+    if config.sim.renderer == "egl":  # before anything is written: EGL missing here is one line, not an episode error
+        from sim.egl import require_egl
+
+        require_egl()
     return config
 
 

@@ -22,6 +22,7 @@ from typing import Any, Protocol
 from tqdm import tqdm
 
 from autoski.config import Config, for_course
+from autoski.foundation.frozen import quick_init
 from autoski.metrics import episode_metrics
 from autoski.trace import TraceRow, trace_row
 from perception.messages import Detections, TrackList
@@ -33,6 +34,7 @@ from sim.simulator import Simulator
 NAN = float("nan")
 
 
+@quick_init
 @dataclass(frozen=True)
 class DriverInfo:
     """What a driver reports each tick for the trace (NaN where it does not produce a value)."""

@@ -9,7 +9,9 @@ the worker, the episode, the commit to SQLite. Ray's overhead is measured on one
 after a warm-up task: (batch wall - sum of the episodes' own wall times) / episodes; ``ray.init`` is
 reported apart. Run it on an otherwise idle 2-core machine: the load average and the speed-up the
 machine gives two independent CPU-bound processes (``machine_two_process_ceiling``: 2.0 when idle, the
-ceiling of any 2-worker pool) are reported with it.
+ceiling of any 2-worker pool) are reported with it, and ``episode_two_process_ceiling``: two bare episodes
+in two processes against one, the ceiling on the batch's own work (the two share the caches and the memory
+bus, which the pure-Python loop hardly touches): what a pool cannot beat, whatever the parent does.
 """
 
 from __future__ import annotations
@@ -60,6 +62,35 @@ def machine_ceiling() -> float:
     return round(2.0 * one / two, 3)
 
 
+def _episode_wall(seed: int) -> float:
+    """Wall time of one closed-loop oracle episode of generated course ``seed`` (8 gates), in this process."""
+    from autoski.autonomy import Autonomy
+    from autoski.config import Config, replace_path
+    from autoski.runner import run_episode
+    from sim.course import generate_course
+
+    course = generate_course(seed, GeneratorSpec(gates=8))
+    config = replace_path(Config(), "perception.mode", "oracle")
+    t0 = time.perf_counter()
+    run_episode(course, config, 0, Autonomy(), render=False)
+    return time.perf_counter() - t0
+
+
+def episode_ceiling() -> dict[str, float]:
+    """The speed-up two independent processes give on the batch's own work (an episode each, no batch code
+    around it) over one: what the machine allows a 2-worker pool on this load, memory and caches shared
+    (``machine_ceiling``'s pure-Python loop touches almost no memory)."""
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(_episode_wall, [0, 0])  # start-up: imports, first episode
+        one = min(pool.apply(_episode_wall, (1,)) for _ in range(2))
+        t0 = time.perf_counter()
+        both = pool.map(_episode_wall, [1, 1])
+        two = time.perf_counter() - t0
+    return {"episode_alone_s": round(one, 3), "episode_two_at_once_s": round(statistics.fmean(both), 3),
+            "speedup": round(2.0 * one / two, 3)}
+
+
 def _noop_episode(task: EpisodeTask) -> EpisodeOutcome:
     return EpisodeOutcome(status="finished", metrics={"status": "finished"}, wall_time_s=1e-9)
 
@@ -97,6 +128,7 @@ def main() -> None:
         out["speedup_2_vs_1"] = round(local["jobs1"]["wall_s"] / local["jobs2"]["wall_s"], 3)
         out["speedup_target"] = 1.8
         out["machine_two_process_ceiling_between"] = machine_ceiling()
+        out["episode_two_process_ceiling"] = episode_ceiling()
         one = local["jobs1"]
         out["local_overhead_per_episode_s"] = round((one["wall_s"] - one["episode_wall_sum_s"]) / args.episodes, 4)
         if not args.no_ray:

@@ -3,13 +3,19 @@ perception on the default course, and where the time goes (render, physics, dete
 planner, controller); and the ceiling, the factor if all but pybullet's own physics step and camera
 render took no time (a target above the ceiling is out of reach on that machine, whatever the Python
 does). Each mode runs ``REPEATS`` times; the fastest run is reported (the others only slowed by what
-else the machine did), with every run's factor beside it. Prints one JSON object. Run on one core:
-``taskset -c 0 python benchmarks/bench_loop.py``.
+else the machine did), with every run's factor beside it.
+
+``python_per_tick`` is the cost of the Python of one control tick of the oracle loop (everything a tick does
+but the pybullet calls, each of which is timed and taken off): its median over the ticks of an episode, the
+lowest of ``REPEATS`` episodes. ``cpu_reference_s`` times a fixed pure-Python loop, to scale the figures of
+one machine (or one moment of a shared machine) to another. Prints one JSON object. Run on one core of an
+otherwise idle machine: ``taskset -c 0 python benchmarks/bench_loop.py``.
 """
 
 from __future__ import annotations
 
 import json
+import statistics
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -20,8 +26,8 @@ import cv2
 import pybullet as pb
 
 from autoski.autonomy import Autonomy
-from autoski.config import Config, replace_path
-from autoski.runner import run_episode
+from autoski.config import Config, for_course, replace_path
+from autoski.runner import EpisodeLoop, run_episode
 from control.controller import StabilityController
 from perception.detector import GateDetector
 from perception.tracker import GateTracker
@@ -88,6 +94,59 @@ def measure(mode: str) -> dict[str, Any]:
     }
 
 
+def python_per_tick(ticks: int = 2000) -> dict[str, Any]:
+    """Median Python time of an oracle control tick (wall minus every pybullet call), lowest of the repeats."""
+    course = load_course(COURSE)
+    config = for_course(replace_path(Config(), "perception.mode", "oracle"), course)
+    in_pybullet = [0.0]
+    originals: dict[str, Any] = {}
+
+    def timed(fn: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                in_pybullet[0] += time.perf_counter() - t0
+        return wrapper
+
+    for name in dir(pb):
+        fn = getattr(pb, name)
+        if callable(fn) and not isinstance(fn, type) and not name.startswith("_"):
+            originals[name] = fn
+            setattr(pb, name, timed(fn))
+    medians = []
+    try:
+        for _ in range(REPEATS):
+            loop = EpisodeLoop(course, config, 0, Autonomy(), render=False)
+            loop.start()
+            per_tick = []
+            for _ in range(ticks):
+                p0 = in_pybullet[0]
+                t0 = time.perf_counter()
+                loop.tick()
+                per_tick.append(time.perf_counter() - t0 - (in_pybullet[0] - p0))
+            loop.close()
+            medians.append(1e6 * statistics.median(per_tick))
+    finally:
+        for name, fn in originals.items():
+            setattr(pb, name, fn)
+    return {"median_us": round(min(medians), 1), "median_us_all_runs": [round(m, 1) for m in medians],
+            "ticks": ticks}
+
+
+def cpu_reference_s() -> float:
+    """Seconds of a fixed pure-Python loop (5 million additions), the fastest of three."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        total = 0
+        for i in range(5_000_000):
+            total += i
+        best = min(best, time.perf_counter() - t0)
+    return round(best, 3)
+
+
 def fastest(mode: str) -> dict[str, Any]:
     runs = [measure(mode) for _ in range(REPEATS)]
     best = max(runs, key=lambda r: float(r["real_time_factor"]))
@@ -96,9 +155,14 @@ def fastest(mode: str) -> dict[str, Any]:
 
 def main() -> None:
     cv2.setNumThreads(1)
-    out = {"benchmark": "closed_loop", "course": str(COURSE.name),
-           "vision": fastest("vision"), "oracle": fastest("oracle"),
-           "targets": {"vision_real_time_factor": 10.0, "oracle_real_time_factor": 50.0}}
+    vision = fastest("vision")
+    oracle = fastest("oracle")
+    out = {"benchmark": "closed_loop", "course": str(COURSE.name), "cpu_reference_s": cpu_reference_s(),
+           "vision": vision, "oracle": oracle, "python_per_tick": python_per_tick(),
+           "vision_fraction_of_ceiling": round(vision["real_time_factor"] / vision["ceiling_real_time_factor"], 3),
+           "oracle_fraction_of_ceiling": round(oracle["real_time_factor"] / oracle["ceiling_real_time_factor"], 3),
+           "targets": {"oracle_real_time_factor": 40.0, "vision_fraction_of_ceiling": 0.85,
+                       "python_per_tick_median_us": 60.0}}
     print(json.dumps(out))
 
 

@@ -65,7 +65,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
+from autoski.foundation.frozen import quick_init
 from autoski.foundation.physics import GRAVITY_MPS2, INVERSE_REGION_RAD, carving_curvature
 from autoski.foundation.records import RobotConfig, SkiConfig, SnowConfig
 from control.config import ControllerConfig
@@ -101,11 +103,13 @@ _TIME_STEP_INVALID = ControlStatus.TIME_STEP_INVALID.value
 _TORSO_SATURATED = ControlStatus.TORSO_SATURATED.value
 _TRUNK_RATE_LIMITED = ControlStatus.TRUNK_RATE_LIMITED.value
 _ZMP_OUTSIDE = ControlStatus.ZMP_OUTSIDE.value
+_control_status = lru_cache(maxsize=None)(ControlStatus)  # the Flag of a tick's bits (the Enum call costs 1.5 us)
 NO_SUPPORT_STABILITY_INDEX = -1.0  # reported when the estimated normal force is not positive
 MAX_STEP_S = 1.0                   # a larger (or non-positive) time step is replaced by the nominal one
 
 
-@dataclass(frozen=True, slots=True)
+@quick_init
+@dataclass(frozen=True)
 class ControllerState:
     """All the controller carries from one tick to the next.
 
@@ -539,5 +543,5 @@ def _output(inp: ControllerInput, spacing_m: float, est: _Estimate, ff: float, b
         torso_saturation=saturation,
         fuzzy_trunk=w_trunk,
         fuzzy_legs=u_legs,
-        status=ControlStatus(status),
+        status=_control_status(status),
     )

@@ -11,16 +11,18 @@ radial acceleration|, m/s^3), torso saturation (0..1). Outputs: trunk authority,
 
 Inference: crisp inputs clipped to their universes, trapezoidal memberships, AND = min, implication =
 min (clipping), aggregation = max, centroid defuzzification on a fixed grid of each output universe,
-integrating the sampled aggregate as piecewise linear (the centroid scikit-fuzzy computes). One
-scalar evaluation costs a few numpy calls on (terms x grid) arrays, and the centroids are kept per
+integrating the sampled aggregate as piecewise linear (the centroid scikit-fuzzy computes). Each rule list
+is compiled once into straight-line Python (the memberships it reads, each rule's min, each consequent's
+max: the loop's arithmetic, unrolled); the centroids (a few numpy calls on (terms x grid) arrays) are kept per
 activation vector (the memberships mostly sit on their plateaus, so the same vector recurs tick after
 tick); ``evaluate_many`` vectorises over a batch of inputs.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import Enum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +51,42 @@ def _membership_array(x: NDArray[np.float64], a: float, b: float, c: float, d: f
 def _by_name(variables: tuple[FuzzyVariableConfig, ...], names: tuple[str, ...]) -> list[FuzzyVariableConfig]:
     table = {v.name: v for v in variables}
     return [table[n] for n in names]
+
+
+ActivationFn = Callable[[tuple[float, float, float, float], "list[float] | None"], list[float]]
+
+
+def _compile_activations(in_vars: list[tuple[int, float, float, list[tuple[float, float, float, float]]]],
+                         rules: list[tuple[tuple[int, ...], tuple[int, ...]]], n_out_terms: int) -> ActivationFn:
+    """``FuzzyRegulator._activations`` for one rule list as a straight-line function: each input clipped, each
+    membership a rule reads, each rule's min and each consequent's max in the same order with the same
+    arithmetic (the results are the loop's, bit for bit), without its loops and list lookups."""
+    used = sorted({i for ante, _ in rules for i in ante})
+    lines = ["def activations(xs, acts):"]
+    k = 0
+    for vi, lo, hi, terms in in_vars:
+        ids = [k + t for t in range(len(terms)) if k + t in used]
+        if ids:
+            lines.append(f"    x = xs[{vi}]")
+            lines.append(f"    x = {lo!r} if x < {lo!r} else ({hi!r} if x > {hi!r} else x)")
+        for i in ids:
+            a, b, c, d = terms[i - k]
+            lines += [f"    if x < {a!r} or x > {d!r}:", f"        m{i} = 0.0",
+                      f"    elif x < {b!r}:", f"        m{i} = (x - {a!r}) / ({b!r} - {a!r})",
+                      f"    elif x <= {c!r}:", f"        m{i} = 1.0",
+                      "    else:", f"        m{i} = ({d!r} - x) / ({d!r} - {c!r})"]
+        k += len(terms)
+    lines += ["    if acts is None:", f"        acts = [0.0] * {n_out_terms}"]
+    for ante, cons in rules:
+        lines.append("    level = 1.0")
+        lines += [f"    if m{i} < level:\n        level = m{i}" for i in ante]
+        lines.append("    if level > 0.0:")
+        lines += [f"        if level > acts[{j}]:\n            acts[{j}] = level" for j in cons]
+    lines.append("    return acts")
+    namespace: dict[str, Any] = {}
+    exec("\n".join(lines), namespace)  # generated from the validated config's numbers
+    fn: ActivationFn = namespace["activations"]
+    return fn
 
 
 class FuzzyRegulator:
@@ -109,12 +147,16 @@ class FuzzyRegulator:
         # centroids by activation vector: within a tick's regime the memberships sit on their plateaus
         # (mostly 0 or 1) and the same vector comes back tick after tick (469 distinct in a 30 s run)
         self._centroids: dict[tuple[float, ...], FuzzyOutput] = {}
+        # each rule list compiled to straight-line Python (the same arithmetic as ``_activations``, unrolled)
+        self._acts_all = _compile_activations(self._in_vars, self._rules, self._n_out_terms)
+        self._acts_by_output = [_compile_activations(self._in_vars, rules, self._n_out_terms)
+                                for rules in self._rules_by_output]
 
     # ---- scalar path (one control tick) ---------------------------------------------------------
     def activations(self, index: float, index_rate_1ps: float, movement_mps3: float,
                     torso_saturation: float) -> list[float]:
         """Activation of every output term (flat, in config order): max over rules of min over clauses."""
-        return self._activations((index, index_rate_1ps, movement_mps3, torso_saturation), self._rules)
+        return self._acts_all((index, index_rate_1ps, movement_mps3, torso_saturation), None)
 
     def _memberships(self, xs: tuple[float, float, float, float]) -> list[float]:
         mu: list[float] = []
@@ -163,10 +205,9 @@ class FuzzyRegulator:
         aggregate only depends on its own terms' activations.
         """
         if legs_inputs == trunk_inputs:
-            return self._defuzzify(self._activations(trunk_inputs, self._rules))
-        trunk_rules, legs_rules = self._rules_by_output
-        acts = self._activations(trunk_inputs, trunk_rules)
-        return self._defuzzify(self._activations(legs_inputs, legs_rules, acts))
+            return self._defuzzify(self._acts_all(trunk_inputs, None))
+        trunk_acts, legs_acts = self._acts_by_output
+        return self._defuzzify(legs_acts(legs_inputs, trunk_acts(trunk_inputs, None)))
 
     def _defuzzify(self, activations: list[float]) -> FuzzyOutput:
         key = tuple(activations)

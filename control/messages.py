@@ -11,8 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Flag, auto
 
+from autoski.foundation.frozen import quick_init
 
-@dataclass(frozen=True, slots=True)
+
+@quick_init
+@dataclass(frozen=True)
 class ControllerInput:
     """One control tick's measurements and command.
 
@@ -58,7 +61,8 @@ class ControlStatus(Flag):
     FUZZY_NO_RULE = auto()       # no fuzzy rule fired for an output: that output was 0
 
 
-@dataclass(frozen=True, slots=True)
+@quick_init
+@dataclass(frozen=True)
 class ControllerOutput:
     """Joint targets (always within the joint limits) and diagnostics of one tick.
 

@@ -20,6 +20,8 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from autoski.foundation.frozen import quick_init
+
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 Mat2 = tuple[tuple[float, float], tuple[float, float]]
@@ -74,6 +76,7 @@ class PerceptionMode(StrEnum):
     ORACLE = "oracle"
 
 
+@quick_init
 @dataclass(frozen=True)
 class Pose2D:
     """Horizontal pose of S in W: position and heading (from +x, positive to the left)."""

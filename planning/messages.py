@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from autoski.foundation.frozen import quick_init
 from perception.messages import PoleSide, Pose2D, TrackList, Vec2
 
 NO_GATE_ID = -1
@@ -37,6 +38,7 @@ class LimitCheck(StrEnum):
     ABOVE_CURVATURE_BOUND = "above_curvature_bound"  # the bound fell faster than ruckig may brake (speed jump)
 
 
+@quick_init
 @dataclass(frozen=True)
 class PlannerInput:
     """One control cycle's input: time, the odometry pose of S in W, the speed estimate, the perception output."""
@@ -64,6 +66,7 @@ class Passage:
     crossing_w_m: Vec2
 
 
+@quick_init
 @dataclass(frozen=True)
 class CommandLimits:
     """The limits in force this cycle. ``kappa_max_1pm`` = min(ski bound, lateral-acceleration bound at
@@ -79,6 +82,7 @@ class CommandLimits:
     jerk_max_1pmps3: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class PlannerOutput:
     """The curvature command and why.

@@ -16,7 +16,10 @@ from dataclasses import dataclass
 
 import ruckig
 
+from autoski.foundation.frozen import quick_init
 
+
+@quick_init
 @dataclass(frozen=True)
 class SmoothedCurvature:
     kappa_1pm: float

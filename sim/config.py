@@ -12,6 +12,7 @@ the simulator reads nothing else. No paper equation is implemented here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from autoski.foundation.records import (
     AirConfig,
@@ -25,6 +26,8 @@ from autoski.foundation.schema import ConfigError, fld, section
 from sim.conditions import Conditions, ConditionsPreset, JpegChroma, overlay, preset
 
 _UNSET = "unset: the preset's"
+
+Renderer = Literal["tiny", "egl"]
 
 
 @dataclass(frozen=True)
@@ -183,6 +186,8 @@ class SimConfig:
                               doc="terrain tiles farther than this are drawn from every 2nd grid node, farther "
                                   "than twice it from every 4th (0: all at full detail)")
     distractors: int = fld(0, lo=0, hi=50, doc="red/blue skier-like distractor objects placed beside the course")
+    renderer: Renderer = fld("tiny", doc="the camera's renderer: tiny (pybullet's TinyRenderer, CPU) or egl "
+                                         "(pybullet's EGL plugin, OpenGL: a GPU where there is one)")
     max_time_s: float = fld(120.0, lo=1.0, hi=3600.0, unit="s", doc="episode timeout")
     sensors: SensorsConfig = section(SensorsConfig)
     conditions: ConditionsConfig = section(ConditionsConfig)

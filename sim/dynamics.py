@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from autoski.foundation.frozen import quick_init
 from autoski.foundation.records import CameraConfig, RobotConfig, SkiConfig
 from sim.bullet import pb
 from sim.config import SimConfig
@@ -43,6 +44,7 @@ BASE = -1
 ALL_LINKS = list(range(len(LINK_NAMES)))
 
 
+@quick_init
 @dataclass(frozen=True)
 class RobotState:
     """What pybullet says after a physics step, in the skier frame S."""
@@ -232,6 +234,11 @@ class RobotDynamics:
             joint_positions=(jl[0], jr[0], jt[0]), joint_velocities=(jl[1], jr[1], jt[1]),
             edging_rad=edging, f_left_n=fl, f_right_n=fr, y_left_m=y_left - mid[1], y_right_m=y_right - mid[1],
             mid_ski_s=mid, zmp_y_m=zmp_y, other_contact=other)
+
+    @property
+    def base_matrix_s(self) -> tuple[float, ...]:
+        """The base's rotation in S as of the last step, row-major (pybullet's ``getMatrixFromQuaternion``)."""
+        return self._base_matrix
 
     def base_rotation_s(self) -> NDArray[np.float64]:
         """Rotation matrix of the base in S, as of the last step (``quat_to_matrix`` of its quaternion)."""

@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from autoski.foundation.frozen import quick_init
 from autoski.foundation.physics import GRAVITY_MPS2, carving_curvature, penetration_depth_m
 from autoski.foundation.records import AirConfig, SkiConfig, SnowConfig
 from sim.terrain import LocalFrame
@@ -64,6 +65,7 @@ MAX_SIDESLIP_RAD = 0.5 * math.pi  # sliding fully sideways
 REGRIP_SPEED_MPS = 0.05  # below this speed a skid ends (the skier has all but stopped)
 
 
+@quick_init
 @dataclass(frozen=True)
 class SkierState:
     """The skier frame S on the terrain (W horizontal coordinates), its speed along the snow and its sideslip.
@@ -79,6 +81,7 @@ class SkierState:
     sideslip_rad: float = 0.0
 
 
+@quick_init
 @dataclass(frozen=True)
 class SkiContact:
     """What the robot model measures each step: edging, ski normal loads and their lateral positions in S."""
@@ -90,6 +93,7 @@ class SkiContact:
     y_right_m: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class InteractionParams:
     mass_kg: float
@@ -98,6 +102,7 @@ class InteractionParams:
     air: AirConfig
 
 
+@quick_init
 @dataclass(frozen=True)
 class InteractionOutput:
     kappa_1pm: float  # achieved curvature of the mid-ski point's path (signed, + left)
@@ -125,6 +130,7 @@ class InteractionOutput:
         return speed_mps * speed_mps * k / denom if abs(denom) > 1e-9 else 0.0
 
 
+@quick_init
 @dataclass(frozen=True)
 class Turn:
     """The carved turn from edging and loads: curvature of the mid-ski point, weighted point, depths."""

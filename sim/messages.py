@@ -14,7 +14,10 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
+from autoski.foundation.frozen import quick_init
 
+
+@quick_init
 @dataclass(frozen=True)
 class JointCommand:
     """Position targets of the three actuated joints; leg value q = l - leg_length (extension positive)."""
@@ -37,6 +40,7 @@ class EpisodeStatus(Enum):
     ERROR = "error"
 
 
+@quick_init
 @dataclass(frozen=True)
 class OdometryPose:
     """The skier frame S in W as the robot's odometry believes it (noisy, drifting)."""
@@ -61,6 +65,7 @@ class CameraFrame:
     rotation_s: NDArray[np.float64]
 
 
+@quick_init
 @dataclass(frozen=True)
 class Observation:
     t_s: float
@@ -82,6 +87,7 @@ class Observation:
     frame: CameraFrame | None
 
 
+@quick_init
 @dataclass(frozen=True)
 class Truth:
     t_s: float
@@ -131,6 +137,7 @@ class Truth:
         return 1.0 - ((msp - self.zmp_y_m) / half) ** 2
 
 
+@quick_init
 @dataclass(frozen=True)
 class StepResult:
     observation: Observation

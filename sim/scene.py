@@ -12,6 +12,11 @@ transparent, which TinyRenderer skips); tiles beyond ``sim.render_lod_m`` are dr
 grid node, beyond twice that from every 4th (still the physics grid's nodes, at their heights: a
 1 m cell there is smaller than a pixel, and TinyRenderer pays per triangle as well as per pixel).
 
+With ``sim.renderer: egl`` the same scene is drawn by pybullet's EGL plugin (``sim.egl``: OpenGL, on a GPU where
+there is one): meshes are written to OBJ files, hidden tiles are moved out of view (EGL puts zero-alpha objects
+in the segmentation), the projection is shifted to TinyRenderer's principal point and the background painted
+white. The segmentation and depth are TinyRenderer's to a few pixels; the shading is EGL's own.
+
 Camera convention (shared with perception): the optical frame is OpenCV's (x right, y down,
 z forward); pixel centres are integers, u = fx X/Z + cx with the principal point of
 ``CameraConfig`` (TinyRenderer's: (W/2, H/2 - 1)).
@@ -21,6 +26,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -34,6 +40,7 @@ from sim.bullet import pb
 from sim.conditions import Conditions, Surface
 from sim.config import SimConfig
 from sim.course import Course
+from sim.egl import box_mesh, load_egl_plugin, quiet_c_output, release_egl_plugin, write_obj
 from sim.robot_model import LINK_NAMES, RobotGeometry, robot_urdf
 from sim.terrain import Terrain
 from sim.weather import PanelGeometry, PanelWind, SkierPath, skier_paths, skier_position
@@ -45,6 +52,7 @@ LOD_STRIDES = (1, 2, 4)  # grid nodes kept per terrain level of detail
 ROCK_RGBA = (0.35, 0.30, 0.25, 1.0)
 TREE_RGBA = (0.10, 0.35, 0.12, 1.0)
 DARK_RGBA = (0.15, 0.15, 0.18, 1.0)
+EGL_HIDDEN_OFFSET = (0.0, 0.0, -1.0e5)  # where EGL's hidden tiles go (it draws zero alpha into the segmentation)
 
 
 class LabelKind(Enum):
@@ -81,9 +89,10 @@ class Image:
     segmentation: NDArray[np.int32]  # (H, W) pybullet body ids, -1 for background
 
 
-def rotation_to_quaternion(r: NDArray[np.float64]) -> tuple[float, float, float, float]:
-    """Rotation matrix to (x, y, z, w), w >= 0."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(r, dtype=float).tolist()
+def rotation_to_quaternion(r: NDArray[np.float64] | Sequence[Sequence[float]]) -> tuple[float, float, float, float]:
+    """Rotation matrix (an array or its rows as plain floats) to (x, y, z, w), w >= 0."""
+    rows = r.tolist() if isinstance(r, np.ndarray) else r
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
     tr = r00 + r11 + r22
     if tr > 0.0:
         s = math.sqrt(tr + 1.0) * 2.0
@@ -139,6 +148,13 @@ class Scene:
         cid = self.cid
         self.labels: dict[int, Label] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="autoski-scene-")
+        self._egl = sim.renderer == "egl"  # pybullet's EGL plugin (sim.egl): meshes from files, tiles moved away
+        if self._egl:
+            try:
+                load_egl_plugin(cid)
+            except BaseException:
+                self.close()
+                raise
         # terrain tiles, one body per level of detail (every 1st, 2nd, 4th grid node), all hidden until culled
         levels = [terrain.mesh_tiles(sim.render_tile_m, stride) for stride in LOD_STRIDES]
         surface = self.conditions.surface
@@ -148,11 +164,18 @@ class Scene:
         for same_tile in zip(*levels):
             bodies = []
             for verts, tris, _ in same_tile:
-                uv = {} if texture < 0 else {"uvs": (verts[:, :2] / surface.texture_tile_m).tolist()}
-                vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
-                                          rgbaColor=HIDDEN_SNOW_RGBA, specularColor=[0, 0, 0], physicsClientId=cid,
-                                          **uv)
-                body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
+                if self._egl:  # opaque, out of view until culled in
+                    obj = write_obj(Path(self._tmp.name) / f"tile{len(self.labels)}.obj", verts, tris,
+                                    None if texture < 0 else verts[:, :2] / surface.texture_tile_m)
+                    vs = pb.createVisualShape(pb.GEOM_MESH, fileName=obj, rgbaColor=SNOW_RGBA,
+                                              specularColor=[0, 0, 0], physicsClientId=cid)
+                    body = pb.createMultiBody(0.0, -1, vs, EGL_HIDDEN_OFFSET, physicsClientId=cid)
+                else:
+                    uv = {} if texture < 0 else {"uvs": (verts[:, :2] / surface.texture_tile_m).tolist()}
+                    vs = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
+                                              rgbaColor=HIDDEN_SNOW_RGBA, specularColor=[0, 0, 0],
+                                              physicsClientId=cid, **uv)
+                    body = pb.createMultiBody(0.0, -1, vs, physicsClientId=cid)
                 if texture >= 0:
                     pb.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=cid)
                 self.labels[body] = Label(LabelKind.TERRAIN, -1)
@@ -164,11 +187,16 @@ class Scene:
         pole_vs = {c: pb.createVisualShape(pb.GEOM_CYLINDER, radius=gate.pole_radius_m, length=gate.pole_height_m,
                                            rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
                    for c, rgba in GATE_RGBA.items()}
-        panel_vs = {c: pb.createVisualShape(pb.GEOM_BOX, halfExtents=[gate.panel_thickness_m / 2,
-                                                                       gate.panel_width_m / 2,
-                                                                       gate.panel_height_m / 2],
-                                            rgbaColor=rgba, specularColor=[0, 0, 0], physicsClientId=cid)
-                    for c, rgba in GATE_RGBA.items()}
+        panel_half = (gate.panel_thickness_m / 2, gate.panel_width_m / 2, gate.panel_height_m / 2)
+        if self._egl:
+            panel_obj = self._box_obj("panel", panel_half)
+            panel_vs = {c: pb.createVisualShape(pb.GEOM_MESH, fileName=panel_obj, rgbaColor=rgba,
+                                                specularColor=[0, 0, 0], physicsClientId=cid)
+                        for c, rgba in GATE_RGBA.items()}
+        else:
+            panel_vs = {c: pb.createVisualShape(pb.GEOM_BOX, halfExtents=list(panel_half), rgbaColor=rgba,
+                                                specularColor=[0, 0, 0], physicsClientId=cid)
+                        for c, rgba in GATE_RGBA.items()}
         self.panels: list[int] = []
         hinges, inwards = [], []
         for i, g in enumerate(course.gates):
@@ -195,7 +223,14 @@ class Scene:
         for i, o in enumerate(course.obstacles):
             z = float(terrain.height(o.x_m, o.y_m))
             self.obstacle_positions[i] = (o.x_m, o.y_m, z)
-            if o.kind == "rock":
+            if self._egl:
+                mesh = _dome_mesh(o.radius_m, 0.5) if o.kind == "rock" else _cone_mesh(o.radius_m, 2.0)
+                obj = write_obj(Path(self._tmp.name) / f"obstacle{i}.obj", np.array(mesh["vertices"], dtype=float),
+                                np.array(mesh["indices"], dtype=np.int32))
+                vs = pb.createVisualShape(pb.GEOM_MESH, fileName=obj, meshScale=[1, 1, 1],
+                                          rgbaColor=ROCK_RGBA if o.kind == "rock" else TREE_RGBA,
+                                          specularColor=[0, 0, 0], physicsClientId=cid)
+            elif o.kind == "rock":
                 vs = pb.createVisualShape(pb.GEOM_MESH, meshScale=[1, 1, 1], rgbaColor=ROCK_RGBA,
                                           specularColor=[0, 0, 0], physicsClientId=cid,
                                           **_dome_mesh(o.radius_m, 0.5))
@@ -234,6 +269,8 @@ class Scene:
         self.labels[self.robot] = Label(LabelKind.ROBOT, -1)
         self.projection = pb.computeProjectionMatrixFOV(math.degrees(cam.vfov_rad), cam.width_px / cam.height_px,
                                                         cam.near_m, cam.far_m, physicsClientId=cid)
+        if self._egl:
+            self.projection = _shift_principal_point(self.projection, cam)
         self._cam_rot_trunk = camera_in_trunk(math.radians(cam.pitch_down_deg))
         self._camera_offset = RobotGeometry.of(robot, cam.mount_above_trunk_m).camera_in_trunk
 
@@ -242,19 +279,37 @@ class Scene:
         labelled as distractor ``index``; (legs, jacket) bodies."""
         cid = self.cid
         x, y, z = foot_w
-        legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
-                                    physicsClientId=cid)
-        jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
-                                      physicsClientId=cid)
+        if self._egl:
+            obj = self._box_obj("figure", (0.15, 0.2, 0.4))
+            legs = pb.createVisualShape(pb.GEOM_MESH, fileName=obj, rgbaColor=DARK_RGBA, physicsClientId=cid)
+            jacket = pb.createVisualShape(pb.GEOM_MESH, fileName=obj, rgbaColor=GATE_RGBA[color], physicsClientId=cid)
+        else:
+            legs = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=DARK_RGBA,
+                                        physicsClientId=cid)
+            jacket = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.15, 0.2, 0.4], rgbaColor=GATE_RGBA[color],
+                                          physicsClientId=cid)
         b1 = pb.createMultiBody(0.0, -1, legs, [x, y, z + 0.4], physicsClientId=cid)
         b2 = pb.createMultiBody(0.0, -1, jacket, [x, y, z + 1.2], physicsClientId=cid)
         self.labels[b1] = Label(LabelKind.DISTRACTOR, index)
         self.labels[b2] = Label(LabelKind.DISTRACTOR, index)
         return b1, b2
 
+    def _box_obj(self, name: str, half_extents: tuple[float, float, float]) -> str:
+        """EGL: a box with flat faces as an OBJ file in the scene's folder (written once per name)."""
+        path = Path(self._tmp.name) / f"{name}.obj"
+        if path.exists():
+            return str(path)
+        return write_obj(path, *box_mesh(half_extents))
+
     def close(self) -> None:
         if pb.isConnected(self.cid):
-            pb.disconnect(self.cid)
+            if self._egl:
+                with quiet_c_output():  # the plugin says goodbye on stdout
+                    pb.disconnect(self.cid)
+            else:
+                pb.disconnect(self.cid)
+        if self._egl:
+            release_egl_plugin(self.cid)
         self._tmp.cleanup()
 
     def pose_robot(self, link_poses_w: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
@@ -307,7 +362,15 @@ class Scene:
                 while lod_m > 0.0 and level + 1 < len(bodies) and near >= lod_m * 2**level:
                     level += 1
             drawn = self._tile_level[k]
-            if level != drawn:
+            if level != drawn and self._egl:
+                if drawn >= 0:
+                    pb.resetBasePositionAndOrientation(bodies[drawn], EGL_HIDDEN_OFFSET, (0.0, 0.0, 0.0, 1.0),
+                                                       physicsClientId=self.cid)
+                if level >= 0:
+                    pb.resetBasePositionAndOrientation(bodies[level], (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
+                                                       physicsClientId=self.cid)
+                self._tile_level[k] = level
+            elif level != drawn:
                 if drawn >= 0:
                     pb.changeVisualShape(bodies[drawn], -1, rgbaColor=HIDDEN_SNOW_RGBA, physicsClientId=self.cid)
                 if level >= 0:
@@ -354,11 +417,25 @@ class Scene:
         up = -pose.rotation_w[:, 1]
         view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist(), physicsClientId=self.cid)
         light = self.conditions.light
+        if self._egl:
+            with quiet_c_output():  # the plugin reports its framebuffers on stdout
+                w, h, rgba, zbuf, seg = pb.getCameraImage(
+                    cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
+                    lightDirection=list(light.direction), lightColor=list(light.color),
+                    lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0,
+                    renderer=pb.ER_BULLET_HARDWARE_OPENGL, physicsClientId=self.cid)
+            return self._image(w, h, rgba, zbuf, seg, white_background=True)
         w, h, rgba, zbuf, seg = pb.getCameraImage(
             cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
             lightDirection=list(light.direction), lightColor=list(light.color), lightAmbientCoeff=light.ambient,
             lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0, renderer=pb.ER_TINY_RENDERER,
             physicsClientId=self.cid)
+        return self._image(w, h, rgba, zbuf, seg)
+
+    def _image(self, w: int, h: int, rgba: object, zbuf: object, seg: object, white_background: bool = False) -> Image:
+        """RGB, metric depth and segmentation from ``getCameraImage``'s buffers; ``white_background``: the
+        pixels of no object painted white, as TinyRenderer leaves them (EGL clears to a grey-blue)."""
+        cam = self.camera
         rgb: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
                                                          cv2.COLOR_RGBA2RGB), dtype=np.uint8)
         # metric depth from the z-buffer, far near / (far - (far - near) z), in float32, in place
@@ -368,6 +445,8 @@ class Scene:
         np.subtract(np.float32(far), depth, out=depth)
         np.divide(np.float32(far * near), depth, out=depth)
         segm = np.asarray(seg, dtype=np.int32).reshape(h, w)
+        if white_background:
+            rgb[segm < 0] = 255
         return Image(rgb=rgb, depth_m=depth, segmentation=segm)
 
     def project(self, pose: CameraView, points_w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -380,6 +459,17 @@ class Scene:
         u = cam.fx_px * rel[..., 0] / zs + cam.cx_px
         v = cam.fy_px * rel[..., 1] / zs + cam.cy_px
         return np.stack([u, v], axis=-1), front
+
+
+def _shift_principal_point(projection: tuple[float, ...], cam: CameraConfig) -> tuple[float, ...]:
+    """OpenGL's projection (column-major) moved from OpenGL's principal point, the symmetric (W/2 - 0.5, H/2 - 0.5)
+    in integer pixel centres, to ``cam``'s (TinyRenderer's, W/2 and H/2 - 1): NDC shifted by whole clip w."""
+    du = cam.cx_px - (0.5 * cam.width_px - 0.5)  # pixels right
+    dv = cam.cy_px - (0.5 * cam.height_px - 0.5)  # pixels down (NDC y points up)
+    m = list(projection)
+    m[8] -= 2.0 * du / cam.width_px  # x_clip += ox w_clip with w_clip = -z_eye: m[0][2] -= ox
+    m[9] += 2.0 * dv / cam.height_px
+    return tuple(m)
 
 
 def _snow_texture(surface: Surface, path: Path, rng: np.random.Generator, cid: int) -> int:

@@ -19,7 +19,7 @@ sections the simulator reads; the application builds it from its config.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +49,8 @@ MAX_ROLL_RAD = math.radians(70.0)
 SETTLE_S = 0.3
 STOPPED_SPEED_MPS = 0.05
 STOPPED_TIME_S = 3.0
+SENSOR_DRAWS = 17  # standard normals per tick: odometry, IMU, joints, speed, yaw rate
+NOISE_BLOCK_TICKS = 256  # ticks of sensor noise drawn per call of the generator
 
 
 @dataclass
@@ -88,6 +90,7 @@ class _Episode:
     last_effective_gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY_MPS2)
     camera_rotation_before: NDArray[np.float64] | None = None  # the tick before a frame's (motion blur)
     last_frame_t_s: float = 0.0
+    noise: list[list[float]] = field(default_factory=list)  # the sensor draws of the ticks to come, last first
     # per-episode constants of the event checks and the sensors
     dt_s: float = 0.01
     camera_every: int = 10
@@ -133,9 +136,13 @@ class Simulator:
         dynamics = RobotDynamics(sim=setup.sim, robot=setup.robot, ski=setup.ski, camera=setup.camera)
         conditions = setup.sim.conditions.resolved
         # the conditions draw from streams of their own (the same seed): without them the episode is the same bits
-        scene = (Scene(course, terrain, np.random.default_rng([seed, 1]), sim=setup.sim, robot=setup.robot,
-                       ski=setup.ski, camera=setup.camera, gate=setup.gate, conditions=conditions,
-                       weather_rng=np.random.default_rng([seed, 2])) if render else None)
+        try:
+            scene = (Scene(course, terrain, np.random.default_rng([seed, 1]), sim=setup.sim, robot=setup.robot,
+                           ski=setup.ski, camera=setup.camera, gate=setup.gate, conditions=conditions,
+                           weather_rng=np.random.default_rng([seed, 2])) if render else None)
+        except BaseException:
+            dynamics.close()  # no episode holds it yet: close() would not reach it
+            raise
         effects = (ImageEffects(conditions, setup.camera, np.random.default_rng([seed, 3]))
                    if render and conditions.image_effects else None)
         st = course.start
@@ -357,8 +364,11 @@ class Simulator:
         t = ep.tick / ep.setup.sim.control_hz
         sk = ep.skier
         fr = ep.frame
-        # one draw per tick for every sensor (fixed order: the seed reproduces the episode)
-        z = ep.rng.standard_normal(17).tolist()
+        # one draw per tick for every sensor (fixed order: the seed reproduces the episode), taken from blocks of
+        # ticks drawn at once (the generator's stream does not depend on how it is cut)
+        if not ep.noise:
+            ep.noise = ep.rng.standard_normal((NOISE_BLOCK_TICKS, SENSOR_DRAWS)).tolist()[::-1]
+        z = ep.noise.pop()
         # odometry: random-walk drift (position per metre travelled, heading per second) plus white noise
         walk = sens.odometry_drift_fraction * math.sqrt(max(sk.speed_mps * dt, 0.0))
         dx, dy, dpsi = ep.odo_drift
@@ -370,17 +380,23 @@ class Simulator:
             x_m=sk.x_m + dx + sens.odometry_position_noise_m * z[3],
             y_m=sk.y_m + dy + sens.odometry_position_noise_m * z[4],
             heading_rad=sk.heading_rad + dpsi + math.radians(sens.odometry_heading_noise_deg) * z[5])
-        rot_sb = ep.dynamics.base_rotation_s()
-        rot_wb = skier_rotation(fr) @ rot_sb
-        rot_bs = rot_sb.T
-        # IMU: specific force = relative acceleration - effective gravity, in the base frame
+        # the base's rotation in S (row-major) and in W = R_WS R_SB, in plain floats (3x3 numpy costs more than it
+        # computes)
+        b00, b01, b02, b10, b11, b12, b20, b21, b22 = ep.dynamics.base_matrix_s
+        (t0, t1, t2), (l0, l1, l2), (n0, n1, n2) = fr.tangent, fr.lateral, fr.normal  # the columns of R_WS
+        rot_wb = ((t0 * b00 + l0 * b10 + n0 * b20, t0 * b01 + l0 * b11 + n0 * b21, t0 * b02 + l0 * b12 + n0 * b22),
+                  (t1 * b00 + l1 * b10 + n1 * b20, t1 * b01 + l1 * b11 + n1 * b21, t1 * b02 + l1 * b12 + n1 * b22),
+                  (t2 * b00 + l2 * b10 + n2 * b20, t2 * b01 + l2 * b11 + n2 * b21, t2 * b02 + l2 * b12 + n2 * b22))
+        # IMU: specific force = relative acceleration - effective gravity, in the base frame (R_SB^T a)
         (vx, vy, vz), (px, py, pz) = state.base_linear_velocity_s, ep.prev_base_velocity
         ep.prev_base_velocity = state.base_linear_velocity_s
         gx, gy, gz = ep.last_effective_gravity
-        f_b = (rot_bs @ np.array([(vx - px) / dt - gx, (vy - py) / dt - gy, (vz - pz) / dt - gz])).tolist()
+        ax, ay, az = (vx - px) / dt - gx, (vy - py) / dt - gy, (vz - pz) / dt - gz
+        f_b = (b00 * ax + b10 * ay + b20 * az, b01 * ax + b11 * ay + b21 * az, b02 * ax + b12 * ay + b22 * az)
         an = sens.imu_accel_noise_mps2
         wx, wy, wz = state.base_angular_velocity_s
-        w_b = (rot_bs @ np.array([wx + 0.0, wy + 0.0, wz + ep.last_heading_rate])).tolist()
+        wz = wz + ep.last_heading_rate
+        w_b = (b00 * wx + b10 * wy + b20 * wz, b01 * wx + b11 * wy + b21 * wz, b02 * wx + b12 * wy + b22 * wz)
         gn = sens.imu_gyro_noise_radps
         jn = sens.joint_position_noise
         jp = state.joint_positions

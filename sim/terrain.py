@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from autoski.foundation.frozen import quick_init
+
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
@@ -36,6 +38,7 @@ class SlopeSpec:
     bump_wavelength_m: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class LocalFrame:
     """The snow under the skier: normal, heading tangent, lateral axis, inclinations, curvature."""
@@ -150,8 +153,14 @@ class Terrain:
         if self._cell[0] != (i, j):
             self._cell = ((i, j), [(float(g[i, j]), float(g[i + 1, j]), float(g[i, j + 1]), float(g[i + 1, j + 1]))
                                    for g in (self.heights, self._gx, self._gy, self._gxx, self._gxy, self._gyy)])
-        (h, gx, gy, hxx, hxy, hyy) = [w00 * g00 + w10 * g10 + w01 * g01 + w11 * g11
-                                      for g00, g10, g01, g11 in self._cell[1]]
+        (h00, h10, h01, h11), (x00, x10, x01, x11), (y00, y10, y01, y11), \
+            (a00, a10, a01, a11), (b00, b10, b01, b11), (c00, c10, c01, c11) = self._cell[1]
+        h = w00 * h00 + w10 * h10 + w01 * h01 + w11 * h11
+        gx = w00 * x00 + w10 * x10 + w01 * x01 + w11 * x11
+        gy = w00 * y00 + w10 * y10 + w01 * y01 + w11 * y11
+        hxx = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
+        hxy = w00 * b00 + w10 * b10 + w01 * b01 + w11 * b11
+        hyy = w00 * c00 + w10 * c10 + w01 * c01 + w11 * c11
         c, s = math.cos(heading_rad), math.sin(heading_rad)
         nrm = math.sqrt(gx * gx + gy * gy + 1.0)
         m = gx * c + gy * s  # height change per horizontal metre along the heading

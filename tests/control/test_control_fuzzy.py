@@ -193,3 +193,17 @@ def test_evaluate_split_reads_each_output_at_its_own_inputs() -> None:
         assert split.legs == pytest.approx(reg.evaluate(*b).legs, abs=1e-12)
     same = tuple(float(x) for x in rng.uniform(0.0, 1.0, 4))
     assert reg.evaluate_split(same, same) == reg.evaluate(*same)
+
+
+def test_compiled_activations_are_the_loops_bit_for_bit() -> None:
+    """The straight-line activations (every tick) equal the generic loop over the rules exactly, also on the
+    terms' corners and outside the universes, and the split path equals two loop passes."""
+    reg = FuzzyRegulator(DEFAULT)
+    corners = sorted({p for v in DEFAULT.inputs for t in v.terms for p in t.points} | {-5.0, 5.0})
+    rows = [tuple(float(x) for x in r) for r in _random_inputs(DEFAULT, 300, 11)]
+    rows += [(c, c, abs(c), min(max(c, 0.0), 1.0)) for c in corners]
+    trunk_rules, legs_rules = reg._rules_by_output
+    for a, b in zip(rows, rows[1:] + rows[:1]):
+        assert reg.activations(*a) == reg._activations(a, reg._rules)
+        trunk_acts, legs_acts = reg._acts_by_output
+        assert legs_acts(b, trunk_acts(a, None)) == reg._activations(b, legs_rules, reg._activations(a, trunk_rules))
