@@ -44,6 +44,7 @@ Set ``rejections`` to a list to collect why blobs were dropped (debugging).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -138,6 +139,16 @@ def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
     return cv2.threshold(kept, lo - 1, 255, cv2.THRESH_BINARY)[1]
 
 
+def _external_contours(mask: MatLike) -> Sequence[MatLike]:
+    """``cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)``'s contours, traced in the box of the
+    mask's pixels only: the same contours in the same order (outside that box the mask is empty, and the tracing
+    pads its image with zeros), for a fraction of the scan."""
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return ()
+    return cv2.findContours(mask[y:y + h, x:x + w], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=(x, y))[0]
+
+
 def _cov_along_across(dx: float, dy: float, sigma_along: float, sigma_across: float) -> Mat2:
     """2x2 covariance with ``sigma_along`` along the horizontal direction (dx, dy) and ``sigma_across`` across."""
     n = math.hypot(dx, dy)
@@ -151,6 +162,7 @@ def _cov_along_across(dx: float, dy: float, sigma_along: float, sigma_across: fl
 
 
 IndexArray = npt.NDArray[np.intp]  # pixel indices (np.nonzero)
+_amin, _amax = np.minimum.reduce, np.maximum.reduce  # an array's min and max, without ndarray.min's wrappers
 
 
 def _panel_box(u: float, v: float, eu: float, ev: float, h_px: float, nu: float, nv: float,
@@ -199,6 +211,7 @@ class _Appendage:
     side: PoleSide  # UNKNOWN: none seen
     base_u: float  # the pole's foot pixel at full resolution (nan: none seen)
     base_v: float
+    moments: Moments | None = None  # the binary moments of ``core``, where the opening computed them
 
 
 @dataclass(slots=True)
@@ -240,10 +253,12 @@ def _obstacle_extent(geo: FrameGeometry, axes: _ImageAxes, xs: IndexArray, ys: I
     """The extent of the pixels (``xs`` + x0, ``ys`` + y0) along "up" (d) and "right" (n), and the rays to its
     foot, apex and the sides of its foot."""
     du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
-    sd = (xs + x0) * du + (ys + y0) * dv  # along "up"
-    sn = (xs + x0) * nu + (ys + y0) * nv  # along "right"
-    foot_d, top_d = float(sd.min()) - 0.5, float(sd.max()) + 0.5
-    left_n, right_n = float(sn.min()) - 0.5, float(sn.max()) + 0.5
+    px, py = xs + x0, ys + y0
+    sd = px * du + py * dv  # along "up"
+    sn = px * nu + py * nv  # along "right"
+    # (ufunc reductions: ndarray.min and .max go through numpy's Python wrappers, a few times slower here)
+    foot_d, top_d = float(_amin(sd)) - 0.5, float(_amax(sd)) + 0.5
+    left_n, right_n = float(_amin(sn)) - 0.5, float(_amax(sn)) + 0.5
     mid_n = 0.5 * (left_n + right_n)
     foot = geo.ray(mid_n * nu + foot_d * du, mid_n * nv + foot_d * dv)
     top = geo.ray(mid_n * nu + top_d * du, mid_n * nv + top_d * dv)
@@ -292,12 +307,17 @@ class GateDetector:
         self._sigma_theta = cfg.pixel_sigma_px / camera.fx_px
         self._tilt = math.tan(math.radians(cfg.terrain_tilt_sigma_deg))
         self._center_height = gate.panel_bottom_m + 0.5 * gate.panel_height_m
+        self._coarse_aspect = 1.3 * cfg.max_aspect  # the half-resolution blob's: a margin for its coarseness
+        self._coarse_far = _COARSE_RANGE_FACTOR * cfg.max_range_m
+        self._coarse_box_far = _PANEL_BOX_RANGE_MARGIN * self._coarse_far
         self.rejections: list[str] | None = None  # set to a list to collect why blobs were rejected
         # pixel row / column indices of a frame (the tent band of ``_measure`` in one OpenCV call per patch)
         H, W = camera.height_px, camera.width_px
         self._rows = np.repeat(np.arange(H, dtype=np.float32)[:, None], W, axis=1)
         self._cols = np.repeat(np.arange(W, dtype=np.float32)[None, :], H, axis=0)
         self._kernels: dict[int, npt.NDArray[np.uint8]] = {}  # square opening kernels by size
+        # the half-resolution frame's H, S and V planes (``cv2.split`` into them: a third of its cost)
+        self._planes = [np.empty((H // 2, W // 2), np.uint8) for _ in range(3)]
 
     # ---------------------------------------------------------------------------------------------
     def detect(self, image: U8Image, camera_pose: CameraPose, t_s: float) -> Detections:
@@ -313,7 +333,7 @@ class GateDetector:
         small = cv2.resize(image, (W // 2, H // 2), interpolation=cv2.INTER_LINEAR)  # = 2x2 mean
         hsv = cv2.cvtColor(small, self._to_hsv)
         # single-channel thresholds (much cheaper than 3-channel inRange)
-        hue, sat, val = cv2.extractChannel(hsv, 0), cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
+        hue, sat, val = cv2.split(hsv, self._planes)
         # a gate colour: saturated (S >= saturation_min) and not dark; or, in a blob with no saturated pixel at all
         # (a panel seen through fog or haze, which adds the airlight to every channel and so lowers its saturation
         # but not its chroma, max - min = S V), chroma >= chroma_min at a lower saturation floor. The mixed pixels
@@ -324,7 +344,7 @@ class GateDetector:
         hazy = cv2.bitwise_and(cv2.bitwise_and(cv2.threshold(sat, self._s_haze - 1, 255, cv2.THRESH_BINARY)[1],
                                                cv2.threshold(chroma, self._c_min - 1, 255, cv2.THRESH_BINARY)[1]),
                                bright)
-        hazy = cv2.bitwise_and(hazy, cv2.bitwise_not(cv2.dilate(strict, _KERNEL3)))
+        hazy = cv2.subtract(hazy, cv2.dilate(strict, _KERNEL3))  # and not next to a saturated pixel (0/255 masks)
         sv = cv2.bitwise_or(strict, hazy)
         red_hue = cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
                                  cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1])
@@ -335,10 +355,14 @@ class GateDetector:
         red_strict, blue_strict = cv2.bitwise_and(strict, red_hue), cv2.bitwise_and(strict, blue_hue)
         panels: list[_Panel] = []
         boxes_only: list[PanelBoxDetection] = []
+        min_area = self.cfg.min_panel_area_px
         for color, mask, other in ((GateColor.RED, red, blue_strict), (GateColor.BLUE, blue, red_strict)):
-            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-            for cnt in contours:
-                panel = self._panel(color, cnt, mask, other, image, geo)
+            for cnt in _external_contours(mask):
+                bx, by, bw, bh = cv2.boundingRect(cnt)
+                if 4 * bw * bh < min_area:  # most contours are specks: dropped before any per-blob work
+                    self._reject("area")
+                    continue
+                panel = self._panel(color, (bx, by, bw, bh), mask, other, image, geo)
                 if isinstance(panel, PanelBoxDetection):
                     boxes_only.append(panel)
                 elif panel is not None:
@@ -373,7 +397,7 @@ class GateDetector:
         """The box of a blob cut by the top or bottom image border (its height, so its range, unknown): its core
         without the pole's appendage, at full resolution; None when smaller than ``min_cut_panel_area_px`` (a
         cut fringe of a panel, or of anything of a gate colour)."""
-        ys, xs = np.nonzero(pole.core)
+        ys, xs = pole.core.nonzero()
         if ys.size == 0:
             self._reject("cut top/bottom")
             return None
@@ -415,14 +439,13 @@ class GateDetector:
         return None
 
     # ---------------------------------------------------------------------------------------------
-    def _panel(self, color: GateColor, cnt: MatLike, mask: MatLike, other: MatLike,
+    def _panel(self, color: GateColor, box: tuple[int, int, int, int], mask: MatLike, other: MatLike,
                image: U8Image, geo: FrameGeometry) -> _Panel | PanelBoxDetection | None:
-        """One half-resolution blob to a panel measured at full resolution, a panel box only (cut at the top or
-        bottom of the image), or None (reason in ``rejections``)."""
+        """One half-resolution blob (its bounding ``box``, of ``min_panel_area_px`` or more) to a panel measured at
+        full resolution, a panel box only (cut at the top or bottom of the image), or None (reason in
+        ``rejections``)."""
         cfg = self.cfg
-        blob = self._panel_blob(cnt, mask, other)
-        if isinstance(blob, str):
-            return self._reject(blob)
+        blob = self._panel_blob(box, mask, other)
         x, y, w, h = blob.x, blob.y, blob.w, blob.h
         # the image of the S vertical at the blob
         ray = geo.ray(2.0 * x + w - 0.5, 2.0 * y + h - 0.5)
@@ -431,18 +454,20 @@ class GateDetector:
         axes = _image_axes(geo, ray)
         if axes is None:
             return self._reject("vertical")
-        core = mask[y:y + h, x:x + w]
-        if cv2.countNonZero(core) < 2:
+        if w * h < 2:  # one pixel (a blob whose box is bigger has at least two)
             return self._reject("area")
+        core = mask[y:y + h, x:x + w]
         pole = self._pole_appendage(core, blob, axes)
         if blob.cut_tb:
             return self._cut_panel_box(color, blob, pole)
         # coarse geometry from the half-resolution blob: drop pole fragments, far blobs and skier-like
         # distractors before the full-resolution measurement
-        mc = cv2.moments(pole.core, True)
-        coarse = mc["m00"] >= 4
+        mc: Moments | None = None  # (a box of fewer than 4 pixels holds fewer than 4 of the blob's: not coarse)
+        if w * h >= 4:
+            mc = pole.moments if pole.moments is not None else cv2.moments(pole.core, True)
+        coarse = mc is not None and mc["m00"] >= 4
         beyond = False  # its range reads beyond max_range_m (within the margin): a panel box only
-        if coarse:
+        if coarse and mc is not None:
             reason, beyond = self._coarse_rejection(mc, blob, axes, image, geo)
             if reason is not None:
                 return self._reject(reason)
@@ -469,11 +494,9 @@ class GateDetector:
             panel.beyond_range = True
         return panel
 
-    def _panel_blob(self, cnt: MatLike, mask: MatLike, other: MatLike) -> _Blob | str:
-        """The blob's box and sides, or why it is no panel (too small)."""
-        x, y, w, h = cv2.boundingRect(cnt)
-        if 4 * w * h < self.cfg.min_panel_area_px:
-            return "area"
+    def _panel_blob(self, box: tuple[int, int, int, int], mask: MatLike, other: MatLike) -> _Blob:
+        """The blob's box and sides."""
+        x, y, w, h = box
         Hs, Ws = mask.shape
         touches_left, touches_right = x <= 0, x + w >= Ws
         if y <= 0 or y + h >= Hs:  # height unknown: a panel box at most
@@ -491,30 +514,32 @@ class GateDetector:
         """A near panel carries its pole as a thin appendage: an opening splits it off (the core keeps the
         rest), and a pole reaching well below the panel, off to one side, gives the side and its foot pixel."""
         x, y, w, h = blob.x, blob.y, blob.w, blob.h
+        k = int(0.22 * math.sqrt(w * h)) | 1  # odd: an even kernel would shift the patch
+        if k < 3:  # too small to carry a pole that an opening could split off
+            return _Appendage(core, PoleSide.UNKNOWN, math.nan, math.nan)
         du, dv, nu, nv = axes.du, axes.dv, axes.nu, axes.nv
         pole_side, base_u, base_v = PoleSide.UNKNOWN, math.nan, math.nan
-        k = int(0.22 * math.sqrt(w * h)) | 1  # odd: an even kernel would shift the patch
-        if k >= 3:
-            kernel = self._kernels.get(k)
-            if kernel is None:
-                kernel = self._kernels[k] = np.ones((k, k), np.uint8)
-            opened = cv2.morphologyEx(core, cv2.MORPH_OPEN, kernel)
-            pole = cv2.subtract(core, opened)
-            n_pole = cv2.countNonZero(pole)
-            if n_pole >= 2 and cv2.countNonZero(opened) >= 4 * n_pole:
-                mo = cv2.moments(opened, True)
-                mp = cv2.moments(pole, True)
-                cu, cv_ = mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]
-                side_off = (mp["m10"] / mp["m00"] - cu) * nu + (mp["m01"] / mp["m00"] - cv_) * nv
-                ys, xs = np.nonzero(pole)
-                down = -((xs - cu) * du + (ys - cv_) * dv)
-                i = int(np.argmax(down))
-                size = math.sqrt(mo["m00"])
-                core = opened
-                if float(down[i]) > 1.1 * size and abs(side_off) > 0.2 * size:
-                    pole_side = PoleSide.LEFT if side_off < 0 else PoleSide.RIGHT
-                    base_u, base_v = 2.0 * (x + float(xs[i])) + 0.5, 2.0 * (y + float(ys[i])) + 1.5
-        return _Appendage(core, pole_side, base_u, base_v)
+        core_moments: Moments | None = None
+        kernel = self._kernels.get(k)
+        if kernel is None:
+            kernel = self._kernels[k] = np.ones((k, k), np.uint8)
+        opened = cv2.morphologyEx(core, cv2.MORPH_OPEN, kernel)
+        pole = cv2.subtract(core, opened)
+        n_pole = cv2.countNonZero(pole)
+        if n_pole >= 2 and cv2.countNonZero(opened) >= 4 * n_pole:
+            mo = cv2.moments(opened, True)
+            mp = cv2.moments(pole, True)
+            cu, cv_ = mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]
+            side_off = (mp["m10"] / mp["m00"] - cu) * nu + (mp["m01"] / mp["m00"] - cv_) * nv
+            ys, xs = pole.nonzero()
+            down = -((xs - cu) * du + (ys - cv_) * dv)
+            i = int(down.argmax())
+            size = math.sqrt(mo["m00"])
+            core, core_moments = opened, mo
+            if float(down[i]) > 1.1 * size and abs(side_off) > 0.2 * size:
+                pole_side = PoleSide.LEFT if side_off < 0 else PoleSide.RIGHT
+                base_u, base_v = 2.0 * (x + float(xs[i])) + 0.5, 2.0 * (y + float(ys[i])) + 1.5
+        return _Appendage(core, pole_side, base_u, base_v, core_moments)
 
     def _coarse_rejection(self, mc: Moments, blob: _Blob, axes: _ImageAxes, image: U8Image,
                           geo: FrameGeometry) -> tuple[str | None, bool]:
@@ -530,11 +555,11 @@ class GateDetector:
         c_dd = 4.0 * (du * du * mc["mu20"] + 2 * du * dv * mc["mu11"] + dv * dv * mc["mu02"]) / mc["m00"]
         c_nn = 4.0 * (nu * nu * mc["mu20"] + 2 * nu * nv * mc["mu11"] + nv * nv * mc["mu02"]) / mc["m00"]
         h_c, a_c = math.sqrt(12.0 * c_dd + 4.0), math.sqrt(12.0 * c_nn + 4.0)
-        if not blob.touches_lr and h_c > 1.3 * cfg.max_aspect * a_c:
+        if not blob.touches_lr and h_c > self._coarse_aspect * a_c:
             return "coarse shape", False
         lam_c, _, _, gap_c = self._ranges(geo, geo.ray(cu_, cv2_), axes.g, h_c, 2.0)
-        far = _COARSE_RANGE_FACTOR * cfg.max_range_m
-        if gap_c > 2.0 * cfg.range_consistency or lam_c > _PANEL_BOX_RANGE_MARGIN * far:
+        far = self._coarse_far
+        if gap_c > 2.0 * cfg.range_consistency or lam_c > self._coarse_box_far:
             return "coarse range", False
         if self._dark_below(image, cu_, cv2_, du, dv, h_c, a_c):
             return "dark below", False
@@ -630,22 +655,30 @@ class GateDetector:
         x0, y0 = max(0, 2 * x - 3), max(0, 2 * y - 3)
         x1, y1 = min(W, 2 * (x + cw) + 3), min(H, 2 * (y + ch) + 3)
         excess = cv2.transform(image[y0:y1, x0:x1].astype(np.float32), self._excess[color])
-        # the blob's full-resolution mask in the patch
-        big = cv2.resize(core, (2 * cw, 2 * ch), interpolation=cv2.INTER_NEAREST)
-        full = cv2.copyMakeBorder(big, 2 * y - y0, y1 - 2 * (y + ch), 2 * x - x0, x1 - 2 * (x + cw),
-                                  cv2.BORDER_CONSTANT, value=0)
+        # the blob's full-resolution mask in the patch: each half-resolution pixel a 2x2 block, zero around
+        full = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        full[2 * y - y0:2 * (y + ch) - y0, 2 * x - x0:2 * (x + cw) - x0] = core.repeat(2, 0).repeat(2, 1)
         # the colour's level from pixels well inside the blob (its half-resolution border pixels may be mixed);
         # a blob too small for that takes its strongest pixel off its outline (a 3x3 erosion), and only then its
         # strongest pixel at all: the pole runs along a panel's outer edge and may be shaded brighter than the
         # panel (a lit cylinder beside a flat panel), and a level taken from it shrinks the measured area and
         # height by the ratio of the two (a far panel then looks a third farther than it is)
-        inner = cv2.erode(full, _KERNEL5)
+        # (away from the image border the mask has a zero margin of 2 px or more: an erosion by k x k then keeps
+        # nothing of a blob fewer than k + 1 half-resolution pixels across, 2 for 3 x 3, 3 for 5 x 5)
+        interior = x > 0 and y > 0 and 2 * (x + cw) < W and 2 * (y + ch) < H
+        level = None
+        if not interior or min(ch, cw) >= 3:
+            inner = cv2.erode(full, _KERNEL5)
+            if cv2.countNonZero(inner) >= 2:
+                level = cv2.mean(excess, mask=inner)[0]
+        if level is None:
+            kept = full
+            if not interior or min(ch, cw) >= 2:
+                inner = cv2.erode(full, _KERNEL3)
+                if cv2.countNonZero(inner):
+                    kept = inner
+            level = cv2.minMaxLoc(excess, mask=kept)[1]
         support = cv2.dilate(full, _KERNEL3)
-        if cv2.countNonZero(inner) >= 2:
-            level = cv2.mean(excess, mask=inner)[0]
-        else:
-            inner = cv2.erode(full, _KERNEL3)
-            level = cv2.minMaxLoc(excess, mask=inner if cv2.countNonZero(inner) else full)[1]
         n_out = support.size - cv2.countNonZero(support)
         if n_out:
             bg = (cv2.sumElems(excess)[0] - cv2.mean(excess, mask=support)[0] * (support.size - n_out)) / n_out
@@ -737,10 +770,14 @@ class GateDetector:
                      height_m: float) -> Vec2:
         """Horizontal offsets of the foot, ``height_m`` below along gravity, of the point at pixel (u, v) and
         camera depth ``depth``."""
-        r = geo.ray(u, v)
-        cz = zcam[0] * r[0] + zcam[1] * r[1] + zcam[2] * r[2]
+        r0, r1, r2 = geo.ray(u, v)
+        cz = zcam[0] * r0 + zcam[1] * r1 + zcam[2] * r2
         mu = depth / cz if cz > 1e-6 else depth
-        return geo.level(*geo.foot(geo.ox + mu * r[0], geo.oy + mu * r[1], geo.oz + mu * r[2], height_m))
+        up = geo.up  # the foot (``geo.foot``), levelled (``geo.level``)
+        x, y, z = (geo.ox + mu * r0 - height_m * up[0], geo.oy + mu * r1 - height_m * up[1],
+                   geo.oz + mu * r2 - height_m * up[2])
+        xh, yh = geo.xh, geo.yh
+        return (x * xh[0] + y * xh[1] + z * xh[2], x * yh[0] + y * yh[1] + z * yh[2])
 
     # ---------------------------------------------------------------------------------------------
     def _pole(self, p: _Panel, side: PoleSide, geo: FrameGeometry) -> PoleDetection:
@@ -852,25 +889,29 @@ class GateDetector:
         # dark: below an absolute value, or a contrast below the row's mean (the snow at that distance)
         row_v = cv2.resize(val, (1, val.shape[0]), interpolation=cv2.INTER_AREA)[:, 0].astype(np.float32)
         dark_v = np.maximum(row_v * self._rock_keep, self._dark_v)
-        dark = np.where(val <= dark_v[:, None], np.uint8(255), np.uint8(0))
+        # val <= dark_v (per row) for the integer values: val <= floor(dark_v), as one comparison with that image
+        # (0 <= dark_v <= 255: the row means are, and rock_contrast_min and dark_value_max keep it below 255, so
+        # the cast to uint8 is the floor)
+        row_max = dark_v.astype(np.uint8)[:, None]
+        dark = cv2.compare(val, cv2.resize(row_max, (val.shape[1], val.shape[0]), interpolation=cv2.INTER_NEAREST),
+                           cv2.CMP_LE)
         rock = cv2.bitwise_and(dark, cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
         # green and saturated; or, away from those (a hazed tree: fog lowers the saturation, not the hue), green,
         # dark and less saturated
         green = _hue_band(hue, *self._green)
-        tree_strict = cv2.bitwise_and(green, cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
-        tree_hazy = cv2.bitwise_and(cv2.bitwise_and(green, dark),
-                                    cv2.threshold(sat, self._tree_haze_s - 1, 255, cv2.THRESH_BINARY)[1])
-        tree = cv2.bitwise_or(tree_strict, cv2.bitwise_and(tree_hazy, cv2.bitwise_not(cv2.dilate(tree_strict,
-                                                                                                  _KERNEL3))))
-        rock = cv2.bitwise_and(rock, cv2.bitwise_not(tree))
+        if cv2.countNonZero(green):
+            tree_strict = cv2.bitwise_and(green, cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
+            tree_hazy = cv2.bitwise_and(cv2.bitwise_and(green, dark),
+                                        cv2.threshold(sat, self._tree_haze_s - 1, 255, cv2.THRESH_BINARY)[1])
+            tree = cv2.bitwise_or(tree_strict, cv2.subtract(tree_hazy, cv2.dilate(tree_strict, _KERNEL3)))
+            rock = cv2.subtract(rock, tree)  # and not a tree (0/255 masks)
+        else:  # no green pixel (most frames without trees): no tree pixel either
+            tree_strict = tree = green
         levels = _DarkLevels(row_v, dark_v, tree_strict)
         colored = cv2.bitwise_or(red, blue)
         out: list[ObstacleDetection] = []
         for kind, mask in ((ObstacleKind.ROCK, rock), (ObstacleKind.TREE, tree)):
-            if not cv2.countNonZero(mask):
-                continue
-            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-            for cnt in contours:
+            for cnt in _external_contours(mask):
                 det = self._obstacle(kind, cnt, mask, colored, image, geo, levels)
                 if det is not None:
                     out.append(det)
@@ -888,8 +929,9 @@ class GateDetector:
         if axes is None:
             return None
         hazed = kind is ObstacleKind.TREE and not cv2.countNonZero(levels.tree_strict[y:y + h, x:x + w])
-        pixels = self._obstacle_pixels(kind, mask, image, (x, y, w, h), int(levels.dark_v[y:y + h].max()),
-                                       float(levels.row_v[y:y + h].mean()), hazed)
+        # (the rows' mean as ndarray.mean takes it, float32 sum over the count, without its wrappers)
+        pixels = self._obstacle_pixels(kind, mask, image, (x, y, w, h), int(_amax(levels.dark_v[y:y + h])),
+                                       float(np.add.reduce(levels.row_v[y:y + h]) / h), hazed)
         if pixels is None:
             return None
         ext = _obstacle_extent(geo, axes, *pixels)
@@ -904,7 +946,7 @@ class GateDetector:
         cx, cy = ox + d_cam * rng.hx, oy + d_cam * rng.hy
         across = max(cfg.lateral_sigma_m, 2.0 * d_cam * self._sigma_theta) + 0.3 * radius
         xs, ys, x0, y0 = pixels  # the box of its own full-resolution pixels (inclusive, like the labels')
-        box = PixelBox(float(x0 + xs.min()), float(y0 + ys.min()), float(x0 + xs.max()), float(y0 + ys.max()))
+        box = PixelBox(float(x0 + _amin(xs)), float(y0 + _amin(ys)), float(x0 + _amax(xs)), float(y0 + _amax(ys)))
         return ObstacleDetection(kind=kind, box_px=box, ground_s_m=(cx, cy), radius_m=radius,
                                  cov_s_m2=_cov_along_across(rng.hx, rng.hy, rng.sigma_m + 0.3 * radius, across),
                                  range_m=math.hypot(cx, cy))
@@ -953,7 +995,7 @@ class GateDetector:
             v = cv2.extractChannel(hsv, 2)
             half = 0.5 * (cv2.minMaxLoc(v, mask=sel)[0] + snow_v)
             sel = cv2.bitwise_and(cv2.inRange(hsv, lo, np.array([hi[0], hi[1], int(half)], np.uint8)), own)
-        ys, xs = np.nonzero(sel)
+        ys, xs = sel.nonzero()
         if ys.size < 3:
             return None
         return xs, ys, x0, y0
@@ -1017,4 +1059,6 @@ class GateDetector:
         du, dv = axes.du, axes.dv
         tu, tv = int(0.5 * (cu + du * (0.5 * height_px + 3.0))), int(0.5 * (cv_ + dv * (0.5 * height_px + 3.0)))
         Hs, Ws = colored.shape
-        return not (0 <= tv < Hs and 0 <= tu < Ws and colored[max(0, tv - 1):tv + 2, max(0, tu - 1):tu + 2].any())
+        if not (0 <= tv < Hs and 0 <= tu < Ws):
+            return True
+        return not cv2.countNonZero(colored[max(0, tv - 1):tv + 2, max(0, tu - 1):tu + 2])

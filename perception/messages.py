@@ -97,6 +97,7 @@ class Pose2D:
         return (c * dx + s * dy, -s * dx + c * dy)
 
 
+@quick_init
 @dataclass(frozen=True)
 class CameraPose:
     """The camera optical frame C in S: ``rotation_s_c`` maps C vectors to S, ``position_s_m`` is C's origin.
@@ -154,6 +155,7 @@ class CameraPose:
         return (-q[0], -q[1], -q[2], -q[3]) if q[3] < 0 else q
 
 
+@quick_init
 @dataclass(frozen=True)
 class PixelBox:
     """Axis-aligned pixel box, inclusive pixel-centre coordinates (u right, v down)."""
@@ -164,6 +166,7 @@ class PixelBox:
     v1_px: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class PoleDetection:
     """One pole, seen through its panel: ground position of its foot in S and how it was found."""
@@ -179,6 +182,7 @@ class PoleDetection:
     touches_border: bool  # the panel's blob touches the image border (may be cut)
 
 
+@quick_init
 @dataclass(frozen=True)
 class GateDetection:
     """A gate in one frame. ``poles`` is ordered left (larger y_S) to right; one pole when ``extent`` is not
@@ -193,6 +197,7 @@ class GateDetection:
     score: float  # 0..1, shape and pairing quality
 
 
+@quick_init
 @dataclass(frozen=True)
 class ObstacleDetection:
     kind: ObstacleKind
@@ -203,6 +208,7 @@ class ObstacleDetection:
     range_m: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class PanelBoxDetection:
     """One gate-colour blob the detector accepted as a panel, whether or not it made a gate detection: for
@@ -223,6 +229,7 @@ class PanelBoxDetection:
     gate_index: int | None
 
 
+@quick_init
 @dataclass(frozen=True)
 class Detections:
     """Everything the detector found in one frame, with the camera pose it used. ``panels``: the box of every
@@ -235,6 +242,7 @@ class Detections:
     panels: tuple[PanelBoxDetection, ...] = ()
 
 
+@quick_init
 @dataclass(frozen=True)
 class GateTrack:
     """A tracked gate in W (the odometry's world frame). State: centre (x, y) and width; the poles follow
@@ -252,6 +260,7 @@ class GateTrack:
     last_seen_s: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class ObstacleEstimate:
     """An obstacle in W, averaged over its detections."""
@@ -264,6 +273,7 @@ class ObstacleEstimate:
     last_seen_s: float
 
 
+@quick_init
 @dataclass(frozen=True)
 class TrackList:
     """The perception output at ``t_s``: gate tracks (ordered by id) and obstacles, in W."""
@@ -277,6 +287,7 @@ class TrackList:
         return tuple(t for t in self.tracks if t.status is TrackStatus.CONFIRMED)
 
 
+@quick_init
 @dataclass(frozen=True)
 class PerceptionSample:
     """What a perception source is given once per camera period: the time, the odometry pose, and either the
@@ -289,6 +300,7 @@ class PerceptionSample:
     true_pose_w: Pose2D | None = None
 
 
+@quick_init
 @dataclass(frozen=True)
 class PerceptionReport:
     """What a perception source made of a sample: the tracks for the planner, and the detections of the frame

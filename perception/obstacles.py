@@ -145,6 +145,8 @@ class ObstacleTracker:
         dt = 0.0 if self._t_s is None else max(0.0, t_s - self._t_s)
         self._t_s = t_s
         tracks = self._tracks
+        if not tracks and not detections:
+            return ()
         if dt > 0.0:
             q = cfg.drift_sigma_m**2 * dt
             for tr in tracks:

@@ -1,0 +1,80 @@
+"""The detector's and the tracker's shortcuts give exactly what the plain calls they replace give (the same
+floats, bit for bit): contours traced in the box of a mask's pixels, the stacked Kalman updates against
+filterpy's ``KalmanFilter.update``, and the assignment of gated cells that already pair tracks and detections
+one to one against the Hungarian solver."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from perception.association import GATED_OUT_COST, assign
+from perception.detector import _external_contours
+from perception.messages import GateColor
+from perception.tracker import _H_BOTH, _H_LEFT, _H_RIGHT, Measurement, _kalman_updates
+
+
+def _random_mask(rng: np.random.Generator) -> np.ndarray:
+    mask = np.zeros((120, 160), np.uint8)
+    for _ in range(int(rng.integers(0, 8))):
+        x, y = int(rng.integers(-10, 160)), int(rng.integers(-10, 120))
+        w, h = int(rng.integers(1, 40)), int(rng.integers(1, 40))
+        thickness = -1 if rng.random() < 0.6 else int(rng.integers(1, 4))  # rings hold blobs inside: not external
+        cv2.rectangle(mask, (x, y), (x + w, y + h), 255, thickness)
+        if rng.random() < 0.3:
+            cv2.circle(mask, (int(rng.integers(0, 160)), int(rng.integers(0, 120))), int(rng.integers(1, 20)), 255, -1)
+    if rng.random() < 0.3:  # specks
+        mask |= ((rng.random(mask.shape) > 0.995) * 255).astype(np.uint8)
+    return mask
+
+
+def test_contours_in_the_box_of_the_pixels_are_the_contours() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        mask = _random_mask(rng)
+        plain = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[0]
+        boxed = _external_contours(mask)
+        assert len(plain) == len(boxed)
+        assert all(np.array_equal(a, b) for a, b in zip(plain, boxed, strict=True))
+
+
+def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
+    a = rng.normal(size=(n, n)) * scale
+    return a @ a.T + np.eye(n) * 0.1 * scale
+
+
+def test_stacked_kalman_updates_are_filterpys() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        n = int(rng.integers(1, 6))
+        x_all = rng.normal(size=(n + 2, 3)) * 30.0
+        P_all = np.array([_spd(rng, 3, rng.uniform(0.01, 3.0)) for _ in range(n + 2)])
+        # a run of rows (a slice) or any rows, in any order
+        rows = list(range(1, n + 1)) if rng.random() < 0.5 else rng.permutation(n + 2)[:n].tolist()
+        meas = []
+        for r in rows:
+            H = (_H_BOTH, _H_LEFT, _H_RIGHT)[int(rng.integers(3))]
+            z = H @ x_all[r] + rng.normal(size=H.shape[0])
+            meas.append(Measurement(z, H, _spd(rng, H.shape[0], rng.uniform(0.01, 1.0)), GateColor.RED, True))
+        expected = []
+        for r, m in zip(rows, meas, strict=True):
+            kf = KalmanFilter(dim_x=3, dim_z=3)
+            kf.x, kf.P = x_all[r].copy(), P_all[r].copy()
+            kf.update(m.z, R=m.R, H=m.H)
+            expected.append((kf.x, kf.P))
+        _kalman_updates(x_all, P_all, rows, meas)
+        for r, (x, P) in zip(rows, expected, strict=True):
+            assert np.array_equal(x_all[r], x) and np.array_equal(P_all[r], P)
+
+
+def test_gated_cells_that_pair_one_to_one_are_the_optimal_assignment() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        n_t, n_d = int(rng.integers(1, 12)), int(rng.integers(1, 6))
+        cost = np.full((n_t, n_d), GATED_OUT_COST)
+        k = int(rng.integers(0, min(n_t, n_d) + 1))
+        cells = sorted(zip(rng.permutation(n_t)[:k].tolist(), rng.permutation(n_d)[:k].tolist(), strict=True))
+        for t, d in cells:
+            cost[t, d] = rng.uniform(0.0, 3.0)
+        assert assign(cost) == cells
