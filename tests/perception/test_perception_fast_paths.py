@@ -1,7 +1,7 @@
-"""The detector's and the tracker's shortcuts give exactly what the plain calls they replace give (the same
-floats, bit for bit): contours traced in the box of a mask's pixels, the stacked Kalman updates against
-filterpy's ``KalmanFilter.update``, and the assignment of gated cells that already pair tracks and detections
-one to one against the Hungarian solver."""
+"""The detector's and the tracker's shortcuts give what the plain calls they replace give: contours traced in the
+box of a mask's pixels (the same contours), the stacked Kalman updates against filterpy's ``KalmanFilter.update``
+(the same floats to a few ulps: numpy may take other kernels on another CPU), and the assignment of gated cells
+that already pair tracks and detections one to one against the Hungarian solver."""
 
 from __future__ import annotations
 
@@ -65,7 +65,10 @@ def test_stacked_kalman_updates_are_filterpys() -> None:
             expected.append((kf.x, kf.P))
         _kalman_updates(x_all, P_all, rows, meas)
         for r, (x, P) in zip(rows, expected, strict=True):
-            assert np.array_equal(x_all[r], x) and np.array_equal(P_all[r], P)
+            # the same equations; equal here bit for bit, but a stacked matmul and filterpy's dot may take other
+            # BLAS kernels on another CPU: within a few ulps of the values' scale
+            np.testing.assert_allclose(x_all[r], x, rtol=1e-12, atol=1e-12 * float(np.abs(x).max()))
+            np.testing.assert_allclose(P_all[r], P, rtol=1e-12, atol=1e-12 * float(np.abs(P).max()))
 
 
 def test_gated_cells_that_pair_one_to_one_are_the_optimal_assignment() -> None:
