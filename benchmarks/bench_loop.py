@@ -18,12 +18,12 @@ import json
 import statistics
 import time
 from collections import defaultdict
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import cv2
 import pybullet as pb
+from timing import time_calls
 
 from autoski.autonomy import Autonomy
 from autoski.config import Config, for_course, replace_path
@@ -40,36 +40,21 @@ COURSE = Path(__file__).resolve().parent.parent / "courses" / "default.yaml"
 REPEATS = 3
 
 
-def _timed(owner: Any, name: str, bucket: str, spent: dict[str, float]) -> Callable[[], None]:
-    """Add the time spent in ``owner.name`` (a method of a class or a function of a module) to ``spent``."""
-    original = getattr(owner, name)
-
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            spent[bucket] += time.perf_counter() - t0
-
-    setattr(owner, name, wrapper)
-    return lambda: setattr(owner, name, original)
-
-
 def measure(mode: str) -> dict[str, Any]:
     config = replace_path(Config(), "perception.mode", mode)
     course = load_course(COURSE)
     spent: dict[str, float] = defaultdict(float)
     floor: dict[str, float] = defaultdict(float)
     undo = [
-        _timed(Scene, "render", "render", spent),
-        _timed(RobotDynamics, "step", "physics", spent),
-        _timed(GateDetector, "detect", "detector", spent),
-        _timed(GateTracker, "update", "tracker", spent),
-        _timed(Planner, "step", "planner", spent),
-        _timed(StabilityController, "step", "controller", spent),
+        time_calls(Scene, "render", "render", spent),
+        time_calls(RobotDynamics, "step", "physics", spent),
+        time_calls(GateDetector, "detect", "detector", spent),
+        time_calls(GateTracker, "update", "tracker", spent),
+        time_calls(Planner, "step", "planner", spent),
+        time_calls(StabilityController, "step", "controller", spent),
         # pybullet's own C++ (inside the physics and render buckets): what no Python change can remove
-        _timed(pb, "stepSimulation", "pybullet stepSimulation", floor),
-        _timed(pb, "getCameraImage", "pybullet getCameraImage", floor),
+        time_calls(pb, "stepSimulation", "pybullet stepSimulation", floor),
+        time_calls(pb, "getCameraImage", "pybullet getCameraImage", floor),
     ]
     try:
         t0 = time.perf_counter()
@@ -98,23 +83,9 @@ def python_per_tick(ticks: int = 2000) -> dict[str, Any]:
     """Median Python time of an oracle control tick (wall minus every pybullet call), lowest of the repeats."""
     course = load_course(COURSE)
     config = for_course(replace_path(Config(), "perception.mode", "oracle"), course)
-    in_pybullet = [0.0]
-    originals: dict[str, Any] = {}
-
-    def timed(fn: Callable[..., Any]) -> Callable[..., Any]:
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                in_pybullet[0] += time.perf_counter() - t0
-        return wrapper
-
-    for name in dir(pb):
-        fn = getattr(pb, name)
-        if callable(fn) and not isinstance(fn, type) and not name.startswith("_"):
-            originals[name] = fn
-            setattr(pb, name, timed(fn))
+    spent = {"pybullet": 0.0}
+    undo = [time_calls(pb, name, "pybullet", spent) for name in dir(pb)
+            if not name.startswith("_") and callable(getattr(pb, name)) and not isinstance(getattr(pb, name), type)]
     medians = []
     try:
         for _ in range(REPEATS):
@@ -122,15 +93,15 @@ def python_per_tick(ticks: int = 2000) -> dict[str, Any]:
             loop.start()
             per_tick = []
             for _ in range(ticks):
-                p0 = in_pybullet[0]
+                p0 = spent["pybullet"]
                 t0 = time.perf_counter()
                 loop.tick()
-                per_tick.append(time.perf_counter() - t0 - (in_pybullet[0] - p0))
+                per_tick.append(time.perf_counter() - t0 - (spent["pybullet"] - p0))
             loop.close()
             medians.append(1e6 * statistics.median(per_tick))
     finally:
-        for name, fn in originals.items():
-            setattr(pb, name, fn)
+        for u in undo:
+            u()
     return {"median_us": round(min(medians), 1), "median_us_all_runs": [round(m, 1) for m in medians],
             "ticks": ticks}
 

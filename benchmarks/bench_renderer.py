@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from timing import time_calls
 
 from autoski.config import Config, replace_path
 from sim.bullet import pb
@@ -53,21 +54,12 @@ def measure(renderer: str, frames: list[Pose]) -> dict[str, Any]:
     sim.reset(load_course(COURSE), cfg.simulator_setup, seed=0, render=True)
     scene = sim.scene
     assert scene is not None
-    original = pb.getCameraImage
-    spent = [0.0]
-
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            spent[0] += time.perf_counter() - t0
-
+    spent = {"getCameraImage": 0.0}
     passes = []
-    setattr(pb, "getCameraImage", timed)  # noqa: B010 (sim.bullet.pb is typed as a plain module)
+    undo = time_calls(pb, "getCameraImage", "getCameraImage", spent)
     try:
         for _ in range(REPEATS):
-            spent[0] = 0.0
+            spent["getCameraImage"] = 0.0
             wall = 0.0
             for t_s, links, joints in frames:
                 scene.advance(t_s)
@@ -76,9 +68,9 @@ def measure(renderer: str, frames: list[Pose]) -> dict[str, Any]:
                 t0 = time.perf_counter()
                 scene.render(pose)
                 wall += time.perf_counter() - t0
-            passes.append((1000.0 * spent[0] / len(frames), 1000.0 * wall / len(frames)))
+            passes.append((1000.0 * spent["getCameraImage"] / len(frames), 1000.0 * wall / len(frames)))
     finally:
-        setattr(pb, "getCameraImage", original)  # noqa: B010
+        undo()
         sim.close()
     best = min(passes, key=lambda p: p[1])
     return {"getCameraImage_ms": round(best[0], 2), "render_ms": round(best[1], 2),

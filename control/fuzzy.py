@@ -58,9 +58,11 @@ ActivationFn = Callable[[tuple[float, float, float, float], "list[float] | None"
 
 def _compile_activations(in_vars: list[tuple[int, float, float, list[tuple[float, float, float, float]]]],
                          rules: list[tuple[tuple[int, ...], tuple[int, ...]]], n_out_terms: int) -> ActivationFn:
-    """``FuzzyRegulator._activations`` for one rule list as a straight-line function: each input clipped, each
-    membership a rule reads, each rule's min and each consequent's max in the same order with the same
-    arithmetic (the results are the loop's, bit for bit), without its loops and list lookups."""
+    """The activations of one rule list's output terms as a straight-line function of the crisp inputs (``acts``:
+    the activations to raise, or None for zeros): each input clipped to its universe, each membership a rule
+    reads (the trapezoid of ``_membership_array``, one value), each rule's min over its clauses and each
+    consequent's max, unrolled (tests/control/test_control_fuzzy.py checks it against the loop over the rules,
+    bit for bit)."""
     used = sorted({i for ante, _ in rules for i in ante})
     lines = ["def activations(xs, acts):"]
     k = 0
@@ -147,7 +149,7 @@ class FuzzyRegulator:
         # centroids by activation vector: within a tick's regime the memberships sit on their plateaus
         # (mostly 0 or 1) and the same vector comes back tick after tick (469 distinct in a 30 s run)
         self._centroids: dict[tuple[float, ...], FuzzyOutput] = {}
-        # each rule list compiled to straight-line Python (the same arithmetic as ``_activations``, unrolled)
+        # each rule list compiled to straight-line Python (``_compile_activations``)
         self._acts_all = _compile_activations(self._in_vars, self._rules, self._n_out_terms)
         self._acts_by_output = [_compile_activations(self._in_vars, rules, self._n_out_terms)
                                 for rules in self._rules_by_output]
@@ -157,40 +159,6 @@ class FuzzyRegulator:
                     torso_saturation: float) -> list[float]:
         """Activation of every output term (flat, in config order): max over rules of min over clauses."""
         return self._acts_all((index, index_rate_1ps, movement_mps3, torso_saturation), None)
-
-    def _memberships(self, xs: tuple[float, float, float, float]) -> list[float]:
-        mu: list[float] = []
-        for vi, lo, hi, terms in self._in_vars:
-            x = xs[vi]
-            x = lo if x < lo else (hi if x > hi else x)
-            for a, b, c, d in terms:  # the trapezoid (a, b, c, d) of _membership_array, one value at a time
-                if x < a or x > d:
-                    mu.append(0.0)
-                elif x < b:
-                    mu.append((x - a) / (b - a))
-                elif x <= c:
-                    mu.append(1.0)
-                else:
-                    mu.append((d - x) / (d - c))
-        return mu
-
-    def _activations(self, xs: tuple[float, float, float, float],
-                     rules: list[tuple[tuple[int, ...], tuple[int, ...]]],
-                     acts: list[float] | None = None) -> list[float]:
-        mu = self._memberships(xs)
-        if acts is None:
-            acts = [0.0] * self._n_out_terms
-        for ante, cons in rules:
-            level = 1.0
-            for i in ante:
-                m = mu[i]
-                if m < level:
-                    level = m
-            if level > 0.0:
-                for j in cons:
-                    if level > acts[j]:
-                        acts[j] = level
-        return acts
 
     def evaluate(self, index: float, index_rate_1ps: float, movement_mps3: float,
                  torso_saturation: float) -> FuzzyOutput:

@@ -240,10 +240,6 @@ class RobotDynamics:
         """The base's rotation in S as of the last step, row-major (pybullet's ``getMatrixFromQuaternion``)."""
         return self._base_matrix
 
-    def base_rotation_s(self) -> NDArray[np.float64]:
-        """Rotation matrix of the base in S, as of the last step (``quat_to_matrix`` of its quaternion)."""
-        return np.array(self._base_matrix, dtype=float).reshape(3, 3)
-
     def recenter(self) -> None:
         """Shift the robot so that the mid-ski point is at the origin of S (velocities kept)."""
         cid = self.cid

@@ -24,6 +24,7 @@ z forward); pixel centres are integers, u = fx X/Z + cx with the principal point
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 from collections.abc import Sequence
@@ -303,14 +304,15 @@ class Scene:
 
     def close(self) -> None:
         if pb.isConnected(self.cid):
-            if self._egl:
-                with quiet_c_output():  # the plugin says goodbye on stdout
-                    pb.disconnect(self.cid)
-            else:
+            with self._quiet():  # the EGL plugin says goodbye on stdout
                 pb.disconnect(self.cid)
         if self._egl:
             release_egl_plugin(self.cid)
         self._tmp.cleanup()
+
+    def _quiet(self) -> contextlib.AbstractContextManager[None]:
+        """Around a pybullet call the EGL plugin may print from C: its output silenced (nothing with tiny)."""
+        return quiet_c_output() if self._egl else contextlib.nullcontext()
 
     def pose_robot(self, link_poses_w: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
                    joint_values: tuple[float, float, float]) -> None:
@@ -362,20 +364,22 @@ class Scene:
                 while lod_m > 0.0 and level + 1 < len(bodies) and near >= lod_m * 2**level:
                     level += 1
             drawn = self._tile_level[k]
-            if level != drawn and self._egl:
+            if level != drawn:
                 if drawn >= 0:
-                    pb.resetBasePositionAndOrientation(bodies[drawn], EGL_HIDDEN_OFFSET, (0.0, 0.0, 0.0, 1.0),
-                                                       physicsClientId=self.cid)
+                    self._show_tile(bodies[drawn], False)
                 if level >= 0:
-                    pb.resetBasePositionAndOrientation(bodies[level], (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
-                                                       physicsClientId=self.cid)
+                    self._show_tile(bodies[level], True)
                 self._tile_level[k] = level
-            elif level != drawn:
-                if drawn >= 0:
-                    pb.changeVisualShape(bodies[drawn], -1, rgbaColor=HIDDEN_SNOW_RGBA, physicsClientId=self.cid)
-                if level >= 0:
-                    pb.changeVisualShape(bodies[level], -1, rgbaColor=SNOW_RGBA, physicsClientId=self.cid)
-                self._tile_level[k] = level
+
+    def _show_tile(self, body: int, shown: bool) -> None:
+        """Draw a terrain tile or hide it: TinyRenderer skips zero alpha; EGL draws it into the segmentation, so
+        there the tile is moved out of view."""
+        if self._egl:
+            pb.resetBasePositionAndOrientation(body, (0.0, 0.0, 0.0) if shown else EGL_HIDDEN_OFFSET,
+                                               (0.0, 0.0, 0.0, 1.0), physicsClientId=self.cid)
+        else:
+            pb.changeVisualShape(body, -1, rgbaColor=SNOW_RGBA if shown else HIDDEN_SNOW_RGBA,
+                                 physicsClientId=self.cid)
 
     def advance(self, t_s: float) -> None:
         """Move what moves by itself to time ``t_s``: the panels in the wind (advanced from the last call) and the
@@ -417,20 +421,14 @@ class Scene:
         up = -pose.rotation_w[:, 1]
         view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist(), physicsClientId=self.cid)
         light = self.conditions.light
-        if self._egl:
-            with quiet_c_output():  # the plugin reports its framebuffers on stdout
-                w, h, rgba, zbuf, seg = pb.getCameraImage(
-                    cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
-                    lightDirection=list(light.direction), lightColor=list(light.color),
-                    lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0,
-                    renderer=pb.ER_BULLET_HARDWARE_OPENGL, physicsClientId=self.cid)
-            return self._image(w, h, rgba, zbuf, seg, white_background=True)
-        w, h, rgba, zbuf, seg = pb.getCameraImage(
-            cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
-            lightDirection=list(light.direction), lightColor=list(light.color), lightAmbientCoeff=light.ambient,
-            lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0, renderer=pb.ER_TINY_RENDERER,
-            physicsClientId=self.cid)
-        return self._image(w, h, rgba, zbuf, seg)
+        with self._quiet():  # the EGL plugin reports its framebuffers on stdout
+            w, h, rgba, zbuf, seg = pb.getCameraImage(
+                cam.width_px, cam.height_px, view, self.projection, shadow=int(light.shadows),
+                lightDirection=list(light.direction), lightColor=list(light.color), lightAmbientCoeff=light.ambient,
+                lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0,
+                renderer=pb.ER_BULLET_HARDWARE_OPENGL if self._egl else pb.ER_TINY_RENDERER,
+                physicsClientId=self.cid)
+        return self._image(w, h, rgba, zbuf, seg, white_background=self._egl)
 
     def _image(self, w: int, h: int, rgba: object, zbuf: object, seg: object, white_background: bool = False) -> Image:
         """RGB, metric depth and segmentation from ``getCameraImage``'s buffers; ``white_background``: the

@@ -195,6 +195,30 @@ def test_evaluate_split_reads_each_output_at_its_own_inputs() -> None:
     assert reg.evaluate_split(same, same) == reg.evaluate(*same)
 
 
+def _loop_activations(reg: FuzzyRegulator, xs: tuple[float, ...], rules: list[tuple[tuple[int, ...], tuple[int, ...]]],
+                      acts: list[float] | None = None) -> list[float]:
+    """The Mamdani activations by the book, a loop over every input term and every rule (the reference)."""
+    mu: list[float] = []
+    for vi, lo, hi, terms in reg._in_vars:
+        x = min(max(xs[vi], lo), hi)
+        for a, b, c, d in terms:
+            if x < a or x > d:
+                mu.append(0.0)
+            elif x < b:
+                mu.append((x - a) / (b - a))
+            elif x <= c:
+                mu.append(1.0)
+            else:
+                mu.append((d - x) / (d - c))
+    acts = [0.0] * reg._n_out_terms if acts is None else acts
+    for ante, cons in rules:
+        level = min([1.0, *(mu[i] for i in ante)])
+        if level > 0.0:
+            for j in cons:
+                acts[j] = max(acts[j], level)
+    return acts
+
+
 def test_compiled_activations_are_the_loops_bit_for_bit() -> None:
     """The straight-line activations (every tick) equal the generic loop over the rules exactly, also on the
     terms' corners and outside the universes, and the split path equals two loop passes."""
@@ -204,6 +228,7 @@ def test_compiled_activations_are_the_loops_bit_for_bit() -> None:
     rows += [(c, c, abs(c), min(max(c, 0.0), 1.0)) for c in corners]
     trunk_rules, legs_rules = reg._rules_by_output
     for a, b in zip(rows, rows[1:] + rows[:1]):
-        assert reg.activations(*a) == reg._activations(a, reg._rules)
+        assert reg.activations(*a) == _loop_activations(reg, a, reg._rules)
         trunk_acts, legs_acts = reg._acts_by_output
-        assert legs_acts(b, trunk_acts(a, None)) == reg._activations(b, legs_rules, reg._activations(a, trunk_rules))
+        assert legs_acts(b, trunk_acts(a, None)) == _loop_activations(reg, b, legs_rules,
+                                                                       _loop_activations(reg, a, trunk_rules))
