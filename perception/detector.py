@@ -139,6 +139,25 @@ def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
     return cv2.threshold(kept, lo - 1, 255, cv2.THRESH_BINARY)[1]
 
 
+def _minus_grown(mask: MatLike, seeds: MatLike) -> MatLike:
+    """``cv2.subtract(mask, cv2.dilate(seeds, 3x3))`` for 0/255 masks, the pixels of ``mask`` not next to a seed
+    pixel, with the dilation taken only over the box of ``mask``'s pixels grown by one (outside it the difference
+    is 0 whatever the seeds): the same mask for a fraction of the cost. Changes ``mask`` in place."""
+    x, y, w, h = cv2.boundingRect(mask)
+    if w:
+        x0, y0 = max(x - 1, 0), max(y - 1, 0)
+        grown = cv2.dilate(seeds[y0:y + h + 1, x0:x + w + 1], _KERNEL3)
+        box = mask[y:y + h, x:x + w]
+        cv2.subtract(box, grown[y - y0:y - y0 + h, x - x0:x - x0 + w], dst=box)
+    return mask
+
+
+def _at_most_per_row(image: MatLike, row_max: U8Image) -> U8Image:
+    """255 where ``image[r, c] <= row_max[r]``, else 0 (a per-row ``cv2.compare(..., CMP_LE)``): numpy's broadcast
+    comparison, without building the threshold image."""
+    return np.negative(np.less_equal(np.asarray(image), row_max[:, None]).view(np.uint8))  # True -> 1 -> -1 = 255
+
+
 def _external_contours(mask: MatLike) -> Sequence[MatLike]:
     """``cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)``'s contours, traced in the box of the
     mask's pixels only: the same contours in the same order (outside that box the mask is empty, and the tracing
@@ -330,7 +349,7 @@ class GateDetector:
         geo = FrameGeometry(self.camera, camera_pose)
         # blobs are found at half resolution (area-averaged: quarter the cost, half the noise) and measured on
         # full-resolution patches
-        small = cv2.resize(image, (W // 2, H // 2), interpolation=cv2.INTER_LINEAR)  # = 2x2 mean
+        small = cv2.resize(image, (W // 2, H // 2), interpolation=cv2.INTER_LINEAR_EXACT)  # = 2x2 mean
         hsv = cv2.cvtColor(small, self._to_hsv)
         # single-channel thresholds (much cheaper than 3-channel inRange)
         hue, sat, val = cv2.split(hsv, self._planes)
@@ -344,7 +363,7 @@ class GateDetector:
         hazy = cv2.bitwise_and(cv2.bitwise_and(cv2.threshold(sat, self._s_haze - 1, 255, cv2.THRESH_BINARY)[1],
                                                cv2.threshold(chroma, self._c_min - 1, 255, cv2.THRESH_BINARY)[1]),
                                bright)
-        hazy = cv2.subtract(hazy, cv2.dilate(strict, _KERNEL3))  # and not next to a saturated pixel (0/255 masks)
+        hazy = _minus_grown(hazy, strict)  # and not next to a saturated pixel
         sv = cv2.bitwise_or(strict, hazy)
         red_hue = cv2.bitwise_or(cv2.threshold(hue, self._red_hue, 255, cv2.THRESH_BINARY_INV)[1],
                                  cv2.threshold(hue, 179 - self._red_hue, 255, cv2.THRESH_BINARY)[1])
@@ -657,7 +676,8 @@ class GateDetector:
         excess = cv2.transform(image[y0:y1, x0:x1].astype(np.float32), self._excess[color])
         # the blob's full-resolution mask in the patch: each half-resolution pixel a 2x2 block, zero around
         full = np.zeros((y1 - y0, x1 - x0), np.uint8)
-        full[2 * y - y0:2 * (y + ch) - y0, 2 * x - x0:2 * (x + cw) - x0] = core.repeat(2, 0).repeat(2, 1)
+        cv2.resize(core, (2 * cw, 2 * ch), dst=full[2 * y - y0:2 * (y + ch) - y0, 2 * x - x0:2 * (x + cw) - x0],
+                   interpolation=cv2.INTER_NEAREST)
         # the colour's level from pixels well inside the blob (its half-resolution border pixels may be mixed);
         # a blob too small for that takes its strongest pixel off its outline (a 3x3 erosion), and only then its
         # strongest pixel at all: the pole runs along a panel's outer edge and may be shaded brighter than the
@@ -892,9 +912,8 @@ class GateDetector:
         # val <= dark_v (per row) for the integer values: val <= floor(dark_v), as one comparison with that image
         # (0 <= dark_v <= 255: the row means are, and rock_contrast_min and dark_value_max keep it below 255, so
         # the cast to uint8 is the floor)
-        row_max = dark_v.astype(np.uint8)[:, None]
-        dark = cv2.compare(val, cv2.resize(row_max, (val.shape[1], val.shape[0]), interpolation=cv2.INTER_NEAREST),
-                           cv2.CMP_LE)
+        row_max = dark_v.astype(np.uint8)
+        dark = _at_most_per_row(val, row_max)
         rock = cv2.bitwise_and(dark, cv2.threshold(sat, self._rock_s, 255, cv2.THRESH_BINARY_INV)[1])
         # green and saturated; or, away from those (a hazed tree: fog lowers the saturation, not the hue), green,
         # dark and less saturated
@@ -903,7 +922,7 @@ class GateDetector:
             tree_strict = cv2.bitwise_and(green, cv2.threshold(sat, self._tree_s - 1, 255, cv2.THRESH_BINARY)[1])
             tree_hazy = cv2.bitwise_and(cv2.bitwise_and(green, dark),
                                         cv2.threshold(sat, self._tree_haze_s - 1, 255, cv2.THRESH_BINARY)[1])
-            tree = cv2.bitwise_or(tree_strict, cv2.subtract(tree_hazy, cv2.dilate(tree_strict, _KERNEL3)))
+            tree = cv2.bitwise_or(tree_strict, _minus_grown(tree_hazy, tree_strict))
             rock = cv2.subtract(rock, tree)  # and not a tree (0/255 masks)
         else:  # no green pixel (most frames without trees): no tree pixel either
             tree_strict = tree = green

@@ -1,7 +1,9 @@
 """The detector's and the tracker's shortcuts give what the plain calls they replace give: contours traced in the
-box of a mask's pixels (the same contours), the stacked Kalman updates against filterpy's ``KalmanFilter.update``
-(the same floats to a few ulps: numpy may take other kernels on another CPU), and the assignment of gated cells
-that already pair tracks and detections one to one against the Hungarian solver."""
+box of a mask's pixels (the same contours), a mask less its seeds grown by one computed in its box, the per-row
+comparison by broadcasting, the frame halved by ``INTER_LINEAR_EXACT`` (the 2x2 mean rounded half up, as
+``INTER_LINEAR`` gives it and as computed here in integers), the stacked Kalman updates against filterpy's
+``KalmanFilter.update`` (the same floats to a few ulps: numpy may take other kernels on another CPU), and the
+assignment of gated cells that already pair tracks and detections one to one against the Hungarian solver."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from perception.association import GATED_OUT_COST, assign
-from perception.detector import _external_contours
+from perception.detector import _at_most_per_row, _external_contours, _minus_grown
 from perception.messages import GateColor
 from perception.tracker import _H_BOTH, _H_LEFT, _H_RIGHT, Measurement, _kalman_updates
 
@@ -81,3 +83,35 @@ def test_gated_cells_that_pair_one_to_one_are_the_optimal_assignment() -> None:
         for t, d in cells:
             cost[t, d] = rng.uniform(0.0, 3.0)
         assert assign(cost) == cells
+
+
+def test_a_mask_less_its_grown_seeds_in_its_box_is_the_whole_frame_difference() -> None:
+    rng = np.random.default_rng(6)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(300):
+        mask, seeds = _random_mask(rng), _random_mask(rng)
+        plain = cv2.subtract(mask, cv2.dilate(seeds, kernel))
+        assert np.array_equal(_minus_grown(mask.copy(), seeds), plain)
+
+
+def test_the_per_row_comparison_by_broadcasting_is_the_comparison_with_the_threshold_image() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        image = rng.integers(0, 256, (120, 160), dtype=np.uint8)
+        row_max = rng.integers(0, 256, 120, dtype=np.uint8)
+        plain = cv2.compare(image, np.repeat(row_max[:, None], 160, axis=1), cv2.CMP_LE)
+        out = _at_most_per_row(image, row_max)
+        assert out.dtype == np.uint8 and np.array_equal(out, plain)
+
+
+def test_the_half_resolution_frame_is_the_2x2_mean_rounded_half_up() -> None:
+    rng = np.random.default_rng(8)
+    for k in range(40):
+        frame = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
+        if k % 2:  # flat regions and edges as in a render, where the residues of the 2x2 sums are not uniform
+            frame = cv2.GaussianBlur(frame, (0, 0), 3.0)
+        sums = frame.reshape(120, 2, 160, 2, 3).astype(np.int32).sum(axis=(1, 3))
+        mean = ((sums + 2) // 4).astype(np.uint8)
+        exact = cv2.resize(frame, (160, 120), interpolation=cv2.INTER_LINEAR_EXACT)
+        assert np.array_equal(exact, mean)
+        assert np.array_equal(cv2.resize(frame, (160, 120), interpolation=cv2.INTER_LINEAR), mean)
