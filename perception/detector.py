@@ -793,11 +793,7 @@ class GateDetector:
         r0, r1, r2 = geo.ray(u, v)
         cz = zcam[0] * r0 + zcam[1] * r1 + zcam[2] * r2
         mu = depth / cz if cz > 1e-6 else depth
-        up = geo.up  # the foot (``geo.foot``), levelled (``geo.level``)
-        x, y, z = (geo.ox + mu * r0 - height_m * up[0], geo.oy + mu * r1 - height_m * up[1],
-                   geo.oz + mu * r2 - height_m * up[2])
-        xh, yh = geo.xh, geo.yh
-        return (x * xh[0] + y * xh[1] + z * xh[2], x * yh[0] + y * yh[1] + z * yh[2])
+        return geo.level(*geo.foot(geo.ox + mu * r0, geo.oy + mu * r1, geo.oz + mu * r2, height_m))
 
     # ---------------------------------------------------------------------------------------------
     def _pole(self, p: _Panel, side: PoleSide, geo: FrameGeometry) -> PoleDetection:
