@@ -42,53 +42,28 @@ UNITS = {"tick": "per_tick", "detector": "per_frame", "tracker": "per_update"}
 
 # run in the measured checkout (its modules first on the path); argv: workload, n, dataset dir
 _WORKLOAD = r'''
-import math, sys
+import sys
 from pathlib import Path
+from autoski.config import Config
+from perception.messages import Detections, Pose2D
 workload, n, dataset = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 if workload == "tick":
-    from autoski.autonomy import Autonomy
-    from autoski.config import Config, for_course, replace_path
-    from autoski.runner import EpisodeLoop
-    from sim.course import load_course
-    course = load_course(Path("courses/default.yaml"))
-    loop = EpisodeLoop(course, for_course(replace_path(Config(), "perception.mode", "oracle"), course), 0,
-                       Autonomy(), render=False)
-    loop.start()
+    from bench_loop import oracle_loop
+    loop = oracle_loop()
     for _ in range(n):
         loop.tick()
     loop.close()
 elif workload == "detector":
     import cv2, numpy as np
     cv2.setNumThreads(1)
-    from autoski.config import Config
-    from perception.camera import PinholeCamera
-    from perception.dataset import Dataset
-    from perception.detector import GateDetector
-    from perception.label_truth import camera_pose_s
-    cfg = Config()
-    ds = Dataset(Path(dataset))
-    m = ds.manifest
-    camera = PinholeCamera(m.width_px, m.height_px, m.fx_px, m.fy_px, m.cx_px, m.cy_px)
-    det = GateDetector(camera, cfg.perception.gate, cfg.perception.detector)
-    frames = [(np.ascontiguousarray(f.image), camera_pose_s(f.label), f.label.t_s) for f in ds.frames()]
-    frames = frames[::max(1, len(frames) // 57)]  # spread over the run
+    from bench_perception import dataset_detector
+    det, frames = dataset_detector(Config(), Path(dataset))
+    frames = [(np.ascontiguousarray(img), pose, t) for img, pose, t in frames[::max(1, len(frames) // 57)]]
     for k in range(n):
         det.detect(*frames[k % len(frames)])
 else:
-    from dataclasses import replace
-    import numpy as np
-    from autoski.config import Config
-    from bench_perception import _detection
-    from perception.camera import PinholeCamera, mounted_camera_pose
-    from perception.messages import Detections, GateColor, Pose2D
-    from perception.tracker import GateTracker
-    cfg = Config()
-    tcfg = replace(cfg.perception.tracker, max_init_range_m=100.0, forget_behind_m=1000.0, confirm_hits=1)
-    tracker = GateTracker(PinholeCamera.from_config(cfg.camera), cfg.perception.gate, tcfg)
-    cam = mounted_camera_pose(0.46, 0.53, math.radians(12.0))
-    rng = np.random.default_rng(1)
-    gates = [(6.0 + 8.0 * i, 1.5 * (1 if i % 2 else -1), 4.0, GateColor.RED if i % 2 else GateColor.BLUE)
-             for i in range(10)]
+    from bench_perception import _detection, tracker_fixture
+    tracker, cam, gates, rng = tracker_fixture(Config())
     skier = Pose2D(0.0, 0.0, 0.0)
     sets = [tuple(_detection(skier, x, y, w, c, rng) for x, y, w, c in gates if k == 0 or x < 30.0)
             for k in range(302)]  # built whatever n is: only the updates differ between the two runs
@@ -128,9 +103,9 @@ def measure(tree: Path, workloads: Sequence[str], dataset: Path) -> dict[str, An
             a, pa = _count(tree, workload, n0, dataset, Path(tmp))
             b, pb = _count(tree, workload, n1, dataset, Path(tmp))
             unit = UNITS[workload]
-            entry = {f"instructions_{unit}": round((b - a) / (n1 - n0)), "iterations": n1 - n0}
-            if workload == "tick":
-                entry[f"outside_pybullet_{unit}"] = round(((b - pb) - (a - pa)) / (n1 - n0))
+            entry: dict[str, int | None] = {f"instructions_{unit}": round((b - a) / (n1 - n0)), "iterations": n1 - n0}
+            if workload == "tick":  # None where pybullet's entry points are not found (a build without symbols)
+                entry[f"outside_pybullet_{unit}"] = round(((b - pb) - (a - pa)) / (n1 - n0)) if pa and pb else None
             result[workload] = entry
     return result
 

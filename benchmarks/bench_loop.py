@@ -79,18 +79,24 @@ def measure(mode: str) -> dict[str, Any]:
     }
 
 
+def oracle_loop() -> EpisodeLoop:
+    """The oracle closed loop on the default course, seed 0, without the camera, started."""
+    course = load_course(COURSE)
+    loop = EpisodeLoop(course, for_course(replace_path(Config(), "perception.mode", "oracle"), course), 0,
+                       Autonomy(), render=False)
+    loop.start()
+    return loop
+
+
 def python_per_tick(ticks: int = 2000) -> dict[str, Any]:
     """Median Python time of an oracle control tick (wall minus every pybullet call), lowest of the repeats."""
-    course = load_course(COURSE)
-    config = for_course(replace_path(Config(), "perception.mode", "oracle"), course)
     spent = {"pybullet": 0.0}
     undo = [time_calls(pb, name, "pybullet", spent) for name in dir(pb)
             if not name.startswith("_") and callable(getattr(pb, name)) and not isinstance(getattr(pb, name), type)]
     medians = []
     try:
         for _ in range(REPEATS):
-            loop = EpisodeLoop(course, config, 0, Autonomy(), render=False)
-            loop.start()
+            loop = oracle_loop()
             per_tick = []
             for _ in range(ticks):
                 p0 = spent["pybullet"]

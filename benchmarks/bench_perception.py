@@ -33,6 +33,7 @@ from autoski.config import Config
 from perception.camera import PinholeCamera
 from perception.detector import GateDetector
 from perception.messages import (
+    CameraPose,
     Detections,
     GateColor,
     GateDetection,
@@ -92,11 +93,9 @@ def _record(out: Path, seed: int) -> Path:
     return out
 
 
-def bench_detector_real(cfg: Config, root: Path, repeats: int) -> dict[str, Any]:
-    """Frames per second on a saved dataset, three ways: ``frames_per_s`` as ``perceive`` meets the frames (each
-    decoded right before its detection) with each frame's best time over the repeats (robust to other load on
-    the machine); ``frames_per_s_pass``, the best whole pass so met; ``frames_per_s_preloaded``, the best pass
-    over frames decoded beforehand (from main memory)."""
+def dataset_detector(cfg: Config, root: Path) -> tuple[GateDetector, list[tuple[Any, CameraPose, float]]]:
+    """A detector for the saved-frames dataset at ``root`` (its camera) and the dataset's frames, each with its
+    camera pose and time, decoded."""
     from perception.dataset import Dataset
     from perception.label_truth import camera_pose_s
 
@@ -104,8 +103,18 @@ def bench_detector_real(cfg: Config, root: Path, repeats: int) -> dict[str, Any]
     m = ds.manifest
     camera = PinholeCamera(m.width_px, m.height_px, m.fx_px, m.fy_px, m.cx_px, m.cy_px)
     det = GateDetector(camera, cfg.perception.gate, cfg.perception.detector)
-    frames = [(f.image, camera_pose_s(f.label), f.label.t_s) for f in ds.frames()]
-    paths = [root / "frames" / f"{i:06d}.png" for i in ds.indices()]
+    return det, [(f.image, camera_pose_s(f.label), f.label.t_s) for f in ds.frames()]
+
+
+def bench_detector_real(cfg: Config, root: Path, repeats: int) -> dict[str, Any]:
+    """Frames per second on a saved dataset, three ways: ``frames_per_s`` as ``perceive`` meets the frames (each
+    decoded right before its detection) with each frame's best time over the repeats (robust to other load on
+    the machine); ``frames_per_s_pass``, the best whole pass so met; ``frames_per_s_preloaded``, the best pass
+    over frames decoded beforehand (from main memory)."""
+    from perception.dataset import Dataset
+
+    det, frames = dataset_detector(cfg, root)
+    paths = [root / "frames" / f"{i:06d}.png" for i in Dataset(root).indices()]
     for img, pose, t in frames[:20]:
         det.detect(img, pose, t)
     best = np.full(len(frames), np.inf)
@@ -150,20 +159,26 @@ def _detection(skier: Pose2D, x_w: float, y_w: float, width: float, color: GateC
                          width_m=width, range_m=math.hypot(*c), score=1.0)
 
 
-def bench_tracker(cfg: Config, n_updates: int) -> dict[str, Any]:
-    from perception.camera import mounted_camera_pose
+Gate = tuple[float, float, float, GateColor]  # x, y (W), width, colour
 
-    camera = PinholeCamera.from_config(cfg.camera)
-    tcfg = cfg.perception.tracker
-    # long init range so that 10 gates (8 m apart, 6 to 78 m ahead) all become tracks
+
+def tracker_fixture(cfg: Config) -> tuple[GateTracker, CameraPose, list[Gate], np.random.Generator]:
+    """The tracker of ``bench_tracker``, with a long init range so that 10 gates (8 m apart, 6 to 78 m ahead)
+    all become tracks; the camera pose, those gates, and the generator of the detections' noise."""
     from dataclasses import replace
 
-    tcfg = replace(tcfg, max_init_range_m=100.0, forget_behind_m=1000.0, confirm_hits=1)
-    tracker = GateTracker(camera, cfg.perception.gate, tcfg)
+    from perception.camera import mounted_camera_pose
+
+    tcfg = replace(cfg.perception.tracker, max_init_range_m=100.0, forget_behind_m=1000.0, confirm_hits=1)
+    tracker = GateTracker(PinholeCamera.from_config(cfg.camera), cfg.perception.gate, tcfg)
     cam = mounted_camera_pose(0.46, 0.53, math.radians(12.0))
-    rng = np.random.default_rng(1)
     gates = [(6.0 + 8.0 * i, 1.5 * (1 if i % 2 else -1), 4.0, GateColor.RED if i % 2 else GateColor.BLUE)
              for i in range(10)]
+    return tracker, cam, gates, np.random.default_rng(1)
+
+
+def bench_tracker(cfg: Config, n_updates: int) -> dict[str, Any]:
+    tracker, cam, gates, rng = tracker_fixture(cfg)
     skier = Pose2D(0.0, 0.0, 0.0)
     seed = tuple(_detection(skier, x, y, w, c, rng) for x, y, w, c in gates)
     tracker.update(Detections(0.0, cam, seed, ()), skier)
