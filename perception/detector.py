@@ -139,16 +139,26 @@ def _hue_band(hue: MatLike, lo: int, hi: int) -> MatLike:
     return cv2.threshold(kept, lo - 1, 255, cv2.THRESH_BINARY)[1]
 
 
+def _nonzero_box(mask: MatLike) -> tuple[int, int, int, int] | None:
+    """``cv2.boundingRect(mask)`` of a mask's nonzero pixels, None for an empty mask (counting them takes a tenth of
+    the time the box takes, and the box takes longest on an empty mask: it scans every row to its end)."""
+    if not cv2.countNonZero(mask):
+        return None
+    x, y, w, h = cv2.boundingRect(mask)
+    return x, y, w, h
+
+
 def _minus_grown(mask: MatLike, seeds: MatLike) -> MatLike:
     """``cv2.subtract(mask, cv2.dilate(seeds, 3x3))`` for 0/255 masks, the pixels of ``mask`` not next to a seed
     pixel, with the dilation taken only over the box of ``mask``'s pixels grown by one (outside it the difference
     is 0 whatever the seeds): the same mask for a fraction of the cost. Changes ``mask`` in place."""
-    x, y, w, h = cv2.boundingRect(mask)
-    if w:
+    box = _nonzero_box(mask)
+    if box is not None:
+        x, y, w, h = box
         x0, y0 = max(x - 1, 0), max(y - 1, 0)
         grown = cv2.dilate(seeds[y0:y + h + 1, x0:x + w + 1], _KERNEL3)
-        box = mask[y:y + h, x:x + w]
-        cv2.subtract(box, grown[y - y0:y - y0 + h, x - x0:x - x0 + w], dst=box)
+        inside = mask[y:y + h, x:x + w]
+        cv2.subtract(inside, grown[y - y0:y - y0 + h, x - x0:x - x0 + w], dst=inside)
     return mask
 
 
@@ -158,13 +168,22 @@ def _at_most_per_row(image: MatLike, row_max: U8Image) -> U8Image:
     return np.negative(np.less_equal(np.asarray(image), row_max[:, None]).view(np.uint8))  # True -> 1 -> -1 = 255
 
 
-def _external_contours(mask: MatLike) -> Sequence[MatLike]:
-    """``cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)``'s contours, traced in the box of the
-    mask's pixels only: the same contours in the same order (outside that box the mask is empty, and the tracing
-    pads its image with zeros), for a fraction of the scan."""
-    x, y, w, h = cv2.boundingRect(mask)
-    if w == 0:
+def _row_means(plane: MatLike) -> npt.NDArray[np.float32]:
+    """Each row's mean of a uint8 plane rounded to an integer, as float32: ``cv2.resize(plane, (1, rows),
+    interpolation=cv2.INTER_AREA)`` (its whole-number scale's path: the int row sum times the float 1 / width,
+    rounded half to even) from one row-sum reduction, a third of the cost."""
+    sums = cv2.reduce(plane, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0].astype(np.float32)
+    return np.rint(np.multiply(sums, np.float32(1.0) / np.float32(plane.shape[1]), out=sums), out=sums)
+
+
+def _external_contours(mask: MatLike, box: tuple[int, int, int, int] | None) -> Sequence[MatLike]:
+    """``cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)``'s contours, traced only in ``box``, a
+    box that holds every pixel of the mask (``_nonzero_box`` of it or of a mask that covers it; None: the mask is
+    empty): the same contours in the same order (outside that box the mask is empty, and the tracing pads its image
+    with zeros), for a fraction of the scan."""
+    if box is None:
         return ()
+    x, y, w, h = box
     return cv2.findContours(mask[y:y + h, x:x + w], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=(x, y))[0]
 
 
@@ -372,11 +391,12 @@ class GateDetector:
         blue = cv2.bitwise_and(sv, blue_hue)
         # what may hide a panel, and what no rock is: the saturated pixels of a gate colour
         red_strict, blue_strict = cv2.bitwise_and(strict, red_hue), cv2.bitwise_and(strict, blue_hue)
+        colored_box = _nonzero_box(cv2.bitwise_or(red, blue))  # holds both colours' blobs: one box for their contours
         panels: list[_Panel] = []
         boxes_only: list[PanelBoxDetection] = []
         min_area = self.cfg.min_panel_area_px
         for color, mask, other in ((GateColor.RED, red, blue_strict), (GateColor.BLUE, blue, red_strict)):
-            for cnt in _external_contours(mask):
+            for cnt in _external_contours(mask, colored_box):
                 bx, by, bw, bh = cv2.boundingRect(cnt)
                 if 4 * bw * bh < min_area:  # most contours are specks: dropped before any per-blob work
                     self._reject("area")
@@ -903,7 +923,7 @@ class GateDetector:
                    geo: FrameGeometry) -> list[ObstacleDetection]:
         """Rocks (dark, unsaturated, squat, not under a gate colour) and trees (green), at half resolution."""
         # dark: below an absolute value, or a contrast below the row's mean (the snow at that distance)
-        row_v = cv2.resize(val, (1, val.shape[0]), interpolation=cv2.INTER_AREA)[:, 0].astype(np.float32)
+        row_v = _row_means(val)
         dark_v = np.maximum(row_v * self._rock_keep, self._dark_v)
         # val <= dark_v (per row) for the integer values: val <= floor(dark_v), as one comparison with that image
         # (0 <= dark_v <= 255: the row means are, and rock_contrast_min and dark_value_max keep it below 255, so
@@ -920,13 +940,15 @@ class GateDetector:
                                         cv2.threshold(sat, self._tree_haze_s - 1, 255, cv2.THRESH_BINARY)[1])
             tree = cv2.bitwise_or(tree_strict, _minus_grown(tree_hazy, tree_strict))
             rock = cv2.subtract(rock, tree)  # and not a tree (0/255 masks)
+            tree_box = _nonzero_box(tree)
         else:  # no green pixel (most frames without trees): no tree pixel either
             tree_strict = tree = green
+            tree_box = None
         levels = _DarkLevels(row_v, dark_v, tree_strict)
         colored = cv2.bitwise_or(red, blue)
         out: list[ObstacleDetection] = []
-        for kind, mask in ((ObstacleKind.ROCK, rock), (ObstacleKind.TREE, tree)):
-            for cnt in _external_contours(mask):
+        for kind, mask, box in ((ObstacleKind.ROCK, rock, _nonzero_box(rock)), (ObstacleKind.TREE, tree, tree_box)):
+            for cnt in _external_contours(mask, box):
                 det = self._obstacle(kind, cnt, mask, colored, image, geo, levels)
                 if det is not None:
                     out.append(det)

@@ -1,9 +1,11 @@
 """The detector's and the tracker's shortcuts give what the plain calls they replace give: contours traced in the
-box of a mask's pixels (the same contours), a mask less its seeds grown by one computed in its box, the per-row
-comparison by broadcasting, the frame halved by ``INTER_LINEAR_EXACT`` (the 2x2 mean rounded half up, as
-``INTER_LINEAR`` gives it and as computed here in integers), the stacked Kalman updates against filterpy's
-``KalmanFilter.update`` (the same floats to a few ulps: numpy may take other kernels on another CPU), and the
-assignment of gated cells that already pair tracks and detections one to one against the Hungarian solver."""
+box of a mask's pixels or in a box that covers them (the same contours), the box of a mask (None when empty), a mask
+less its seeds grown by one computed in its box, the per-row comparison by broadcasting, the row means from one
+row-sum reduction (``INTER_AREA``'s rounded means, every row sum of several widths), the frame halved by
+``INTER_LINEAR_EXACT`` (the 2x2 mean rounded half up, as ``INTER_LINEAR`` gives it and as computed here in
+integers), the stacked Kalman updates against filterpy's ``KalmanFilter.update`` (the same floats to a few ulps:
+numpy may take other kernels on another CPU), and the assignment of gated cells that already pair tracks and
+detections one to one against the Hungarian solver."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from perception.association import GATED_OUT_COST, assign
-from perception.detector import _at_most_per_row, _external_contours, _minus_grown
+from perception.detector import _at_most_per_row, _external_contours, _minus_grown, _nonzero_box, _row_means
 from perception.messages import GateColor
 from perception.tracker import _H_BOTH, _H_LEFT, _H_RIGHT, Measurement, _kalman_updates
 
@@ -33,12 +35,33 @@ def _random_mask(rng: np.random.Generator) -> np.ndarray:
 
 def test_contours_in_the_box_of_the_pixels_are_the_contours() -> None:
     rng = np.random.default_rng(3)
+    empty = 0
     for _ in range(300):
-        mask = _random_mask(rng)
+        mask, other = _random_mask(rng), _random_mask(rng)
         plain = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[0]
-        boxed = _external_contours(mask)
-        assert len(plain) == len(boxed)
-        assert all(np.array_equal(a, b) for a, b in zip(plain, boxed, strict=True))
+        box = _nonzero_box(mask)
+        if box is None:
+            empty += 1
+            assert not mask.any() and not plain
+        else:
+            assert box == cv2.boundingRect(mask)
+        # in the mask's own box, and in the box of it and another mask (the red and blue masks share one)
+        for boxed in (_external_contours(mask, box), _external_contours(mask, _nonzero_box(mask | other))):
+            assert len(plain) == len(boxed)
+            assert all(np.array_equal(a, b) for a, b in zip(plain, boxed, strict=True))
+    assert 0 < empty < 300  # both cases met
+
+
+def test_row_means_are_the_area_resize_to_one_column() -> None:
+    for width in (1, 7, 160, 320):
+        # every row sum of that width, 0 to 255 x width: a base level 0..254 and 0..width pixels one above it
+        rows = np.arange(255 * (width + 1))
+        base, extra = rows // (width + 1), rows % (width + 1)
+        plane = np.vstack([base[:, None] + (np.arange(width)[None, :] < extra[:, None]),
+                           np.full((1, width), 255)]).astype(np.uint8)
+        plain = cv2.resize(plane, (1, plane.shape[0]), interpolation=cv2.INTER_AREA)[:, 0].astype(np.float32)
+        means = _row_means(plane)
+        assert means.dtype == np.float32 and np.array_equal(means, plain)
 
 
 def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
