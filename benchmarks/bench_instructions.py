@@ -163,8 +163,9 @@ def main() -> None:
         ratios: dict[str, float] = {}
         for workload in workloads:
             for key, value in result["this"][workload].items():
-                if key.startswith(("instructions_", "outside_")) and value:
-                    ratios[f"{workload}.{key}"] = round(result["baseline"][workload][key] / value, 3)
+                before = result["baseline"][workload].get(key)
+                if key.startswith(("instructions_", "outside_")) and value and before:
+                    ratios[f"{workload}.{key}"] = round(before / value, 3)
         result["baseline_over_this"] = ratios
     print(json.dumps(result, indent=2))
 

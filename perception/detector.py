@@ -171,7 +171,7 @@ def _at_most_per_row(image: MatLike, row_max: U8Image) -> U8Image:
 def _row_means(plane: MatLike) -> npt.NDArray[np.float32]:
     """Each row's mean of a uint8 plane rounded to an integer, as float32: ``cv2.resize(plane, (1, rows),
     interpolation=cv2.INTER_AREA)`` (its whole-number scale's path: the int row sum times the float 1 / width,
-    rounded half to even) from one row-sum reduction, a third of the cost."""
+    rounded half to even) from one row-sum reduction, half the cost."""
     sums = cv2.reduce(plane, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0].astype(np.float32)
     return np.rint(np.multiply(sums, np.float32(1.0) / np.float32(plane.shape[1]), out=sums), out=sums)
 
