@@ -77,12 +77,9 @@ def _count(tree: Path, workload: str, n: int, dataset: Path, work: Path) -> tupl
     out = work / f"{workload}.{n}.callgrind"
     script = work / "workload.py"
     script.write_text(_WORKLOAD)
-    # one BLAS thread: callgrind counts every thread, and OpenBLAS's idle workers spin a varying number of times
-    env = dict(os.environ, PYTHONPATH=f"{tree}{os.pathsep}{ROOT / 'benchmarks'}", PYTHONHASHSEED="0",
-               OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
                            str(script), workload, str(n), str(dataset)],
-                          cwd=tree, env=env, capture_output=True, text=True)
+                          cwd=tree, env=_env(tree, work), capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{workload} in {tree} failed:\n{proc.stderr[-2000:]}")
     total = int(re.findall(r"Collected : (\d+)", proc.stderr)[-1])
@@ -94,12 +91,34 @@ def _count(tree: Path, workload: str, n: int, dataset: Path, work: Path) -> tupl
     return total, inside
 
 
+def _env(tree: Path, work: Path) -> dict[str, str]:
+    """The workload's environment: ``tree``'s modules first; one BLAS thread (callgrind counts every thread, and
+    OpenBLAS's idle workers spin a varying number of times); numba's kernels cached in ``work`` and compiled for
+    the generic x86-64 CPU, so that the cache written by the priming run outside valgrind is the one both counted
+    runs load (valgrind shows the program another CPU than the machine's, and a kernel compiled under it, on a
+    cache miss, would be counted in one run and not the other)."""
+    return dict(os.environ, PYTHONPATH=f"{tree}{os.pathsep}{ROOT / 'benchmarks'}", PYTHONHASHSEED="0",
+                OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
+                NUMBA_CACHE_DIR=str(work / "numba-cache"), NUMBA_CPU_NAME="generic")
+
+
+def _prime(tree: Path, workload: str, dataset: Path, work: Path) -> None:
+    """Run ``workload`` once without valgrind, with no iteration: it compiles and caches the numba kernels."""
+    script = work / "workload.py"
+    script.write_text(_WORKLOAD)
+    proc = subprocess.run([sys.executable, str(script), workload, "0", str(dataset)], cwd=tree,
+                          env=_env(tree, work), capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{workload} in {tree} failed:\n{proc.stderr[-2000:]}")
+
+
 def measure(tree: Path, workloads: Sequence[str], dataset: Path) -> dict[str, Any]:
     """Instructions per iteration of each workload in the checkout ``tree``."""
     result: dict[str, Any] = {"commit": _commit(tree)}
     with tempfile.TemporaryDirectory(prefix="bench-instructions-") as tmp:
         for workload in workloads:
             n0, n1 = ITERATIONS[workload]
+            _prime(tree, workload, dataset, Path(tmp))
             a, pa = _count(tree, workload, n0, dataset, Path(tmp))
             b, pb = _count(tree, workload, n1, dataset, Path(tmp))
             unit = UNITS[workload]

@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -73,6 +73,9 @@ from perception.messages import (
     Vec2,
     Vec3,
 )
+
+if TYPE_CHECKING:
+    from perception.panel_kernel import MeasureStatus
 
 U8Image = npt.NDArray[np.uint8]  # frames given to the detector
 
@@ -319,11 +322,17 @@ class GateDetector:
         self.cfg = cfg
         self._to_hsv = cv2.COLOR_RGB2HSV if cfg.input_order == "rgb" else cv2.COLOR_BGR2HSV
         self._rgb = cfg.input_order == "rgb"
-        # colour-excess weights (1 x 3 transforms of the frame's channel order)
+        # colour-excess weights of the frame's three channels
         red_w, blue_w = [1.0, -0.5, -0.5], [-0.5, -0.5, 1.0]
         if not self._rgb:
             red_w, blue_w = red_w[::-1], blue_w[::-1]
-        self._excess = {GateColor.RED: np.array([red_w], np.float32), GateColor.BLUE: np.array([blue_w], np.float32)}
+        self._excess = {GateColor.RED: np.array(red_w), GateColor.BLUE: np.array(blue_w)}
+        # the compiled panel measurement, imported here: numba's import (about 0.3 s) is paid only by a detector
+        from perception import panel_kernel
+
+        panel_kernel.load()
+        self._measure_panel = panel_kernel.measure_panel
+        self._measured: MeasureStatus = panel_kernel.MeasureStatus.OK
         self._s_min = round(cfg.saturation_min * 255.0)
         self._c_min = round(cfg.chroma_min * 255.0)
         self._s_haze = round(cfg.haze_saturation_min * 255.0)
@@ -349,10 +358,7 @@ class GateDetector:
         self._coarse_far = _COARSE_RANGE_FACTOR * cfg.max_range_m
         self._coarse_box_far = _PANEL_BOX_RANGE_MARGIN * self._coarse_far
         self.rejections: list[str] | None = None  # set to a list to collect why blobs were rejected
-        # pixel row / column indices of a frame (the tent band of ``_measure`` in one OpenCV call per patch)
         H, W = camera.height_px, camera.width_px
-        self._rows = np.repeat(np.arange(H, dtype=np.float32)[:, None], W, axis=1)
-        self._cols = np.repeat(np.arange(W, dtype=np.float32)[None, :], H, axis=0)
         self._kernels: dict[int, npt.NDArray[np.uint8]] = {}  # square opening kernels by size
         # the half-resolution frame's H, S and V planes (``cv2.split`` into them: a third of its cost)
         self._planes = [np.empty((H // 2, W // 2), np.uint8) for _ in range(3)]
@@ -687,81 +693,14 @@ class GateDetector:
         Weighted moments: the area and centroid are exact under anti-aliasing and blur; the covariance is the
         parallelogram's plus an unknown isotropic blur c. With (a, b) the horizontal edge in the (n, d) basis
         and h the height along d: S_nn = a^2/12 + c, S_nd = a b / 12, S_dd = (b^2 + h^2)/12 + c, area = h a,
-        which solves for a^2 in closed form. The height itself comes from a band across the panel's middle
-        (see below). Returns (u, v, h_px, a_px, b_px, area_px2)."""
-        H, W = image.shape[:2]
-        ch, cw = core.shape
-        x0, y0 = max(0, 2 * x - 3), max(0, 2 * y - 3)
-        x1, y1 = min(W, 2 * (x + cw) + 3), min(H, 2 * (y + ch) + 3)
-        excess = cv2.transform(image[y0:y1, x0:x1].astype(np.float32), self._excess[color])
-        # the blob's full-resolution mask in the patch: each half-resolution pixel a 2x2 block, zero around
-        full = np.zeros((y1 - y0, x1 - x0), np.uint8)
-        cv2.resize(core, (2 * cw, 2 * ch), dst=full[2 * y - y0:2 * (y + ch) - y0, 2 * x - x0:2 * (x + cw) - x0],
-                   interpolation=cv2.INTER_NEAREST)
-        # the colour's level from pixels well inside the blob (its half-resolution border pixels may be mixed);
-        # a blob too small for that takes its strongest pixel off its outline (a 3x3 erosion), and only then its
-        # strongest pixel at all: the pole runs along a panel's outer edge and may be shaded brighter than the
-        # panel (a lit cylinder beside a flat panel), and a level taken from it shrinks the measured area and
-        # height by the ratio of the two (a far panel then looks a third farther than it is)
-        # (away from the image border the mask has a zero margin of 2 px or more: an erosion by k x k then keeps
-        # nothing of a blob fewer than k + 1 half-resolution pixels across, 2 for 3 x 3, 3 for 5 x 5)
-        interior = x > 0 and y > 0 and 2 * (x + cw) < W and 2 * (y + ch) < H
-        level = None
-        if not interior or min(ch, cw) >= 3:
-            inner = cv2.erode(full, _KERNEL5)
-            if cv2.countNonZero(inner) >= 2:
-                level = cv2.mean(excess, mask=inner)[0]
-        if level is None:
-            kept = full
-            if not interior or min(ch, cw) >= 2:
-                inner = cv2.erode(full, _KERNEL3)
-                if cv2.countNonZero(inner):
-                    kept = inner
-            level = cv2.minMaxLoc(excess, mask=kept)[1]
-        support = cv2.dilate(full, _KERNEL3)
-        n_out = support.size - cv2.countNonZero(support)
-        if n_out:
-            bg = (cv2.sumElems(excess)[0] - cv2.mean(excess, mask=support)[0] * (support.size - n_out)) / n_out
-        else:
-            bg = 0.0
-        bg = min(bg, 0.25 * level)
-        span = level - bg
-        if span < 12.0:
-            return None
-        wts = cv2.subtract(excess, np.array([bg]), mask=support)  # zero outside the support
-        m = cv2.moments(wts)
-        m00 = m["m00"]
-        if m00 <= 0.0:
-            return None
-        mu, mv = m["m10"] / m00, m["m01"] / m00
-        cuu, cvv, cuv = m["mu20"] / m00, m["mu02"] / m00, m["mu11"] / m00
-        area = m00 / span
-        u, v = x0 + mu, y0 + mv
-        s_nn = nu * nu * cuu + 2 * nu * nv * cuv + nv * nv * cvv
-        s_dd = du * du * cuu + 2 * du * dv * cuv + dv * dv * cvv
-        s_nd = nu * du * cuu + (nu * dv + nv * du) * cuv + nv * dv * cvv
-        diff = 12.0 * (s_dd - s_nn)
-        q = 144.0 * s_nd * s_nd + area * area
-        a2 = 0.5 * (-diff + math.sqrt(diff * diff + 4.0 * q))
-        if a2 <= 0.25:
-            return None
-        a = math.sqrt(a2)
-        b = 12.0 * s_nd / a
-        # the height along d from a tent-weighted band across the panel's middle (following d), where neither
-        # the pole strip at the outer edge nor the pole's stubs above and below the panel enter:
-        # sum_p tent(s_n) w_p = h * span * hb (the tent's integral), exactly per row for a tent whose half-width
-        # is a whole number k of pixels along the dominant image axis (a partition of unity). With
-        # tent = 1 - min(|s_n| / hb, 1), the sum is m00 - sum_p min(|s_n| / hb, 1) w_p.
-        k = max(1, int(0.25 * a))
-        hb = k * max(abs(nu), abs(nv))
-        ph, pw = wts.shape
-        t = cv2.addWeighted(self._rows[:ph, :pw], nv / hb, self._cols[:ph, :pw], nu / hb, -(mv * nv + mu * nu) / hb)
-        np.abs(t, out=t)
-        np.minimum(t, np.float32(1.0), out=t)
-        h = (m00 - float(np.vdot(t, wts))) / (span * hb)
-        if h <= 0.5:
-            return None
-        return u, v, h, a, b, area
+        which solves for a^2 in closed form. The height itself comes from a tent-weighted band across the
+        panel's middle, where neither the pole strip nor the pole's stubs enter. The colour's level is taken
+        well inside the blob and the background's outside its support. All of it is one compiled call
+        (``perception.panel_kernel``, where each step is explained). Returns (u, v, h_px, a_px, b_px, area_px2),
+        or None where the blob has too little contrast, weight, width or height for a panel."""
+        status, u, v, h, a, b, area = self._measure_panel(image, self._excess[color], cast(U8Image, core), x, y, du,
+                                                          dv, nu, nv)
+        return (u, v, h, a, b, area) if status == self._measured else None
 
     def _dark_below(self, image: U8Image, u: float, v: float, du: float, dv: float, h_px: float, a_px: float) -> bool:
         """Whether a panel centred at (u, v), ``h_px`` tall and ``a_px`` wide stands on something dark and grey (a
