@@ -327,10 +327,10 @@ class GateDetector:
         if not self._rgb:
             red_w, blue_w = red_w[::-1], blue_w[::-1]
         self._excess = {GateColor.RED: np.array(red_w), GateColor.BLUE: np.array(blue_w)}
-        # the compiled panel measurement, imported here: numba's import (about 0.3 s) is paid only by a detector
+        # the compiled panel measurement, imported here: loading it (numba and the cached kernel, about 1.5 s) is
+        # paid only by a process that builds a detector, and before its first frame
         from perception import panel_kernel
 
-        panel_kernel.load()
         self._measure_panel = panel_kernel.measure_panel
         self._measured: MeasureStatus = panel_kernel.MeasureStatus.OK
         self._s_min = round(cfg.saturation_min * 255.0)

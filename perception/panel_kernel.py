@@ -16,8 +16,10 @@ multiply-adds where the CPU has FMA). The tent band is summed in double (the Ope
 it replaces rounded each term and depended on the CPU's vector width), so the height differs from theirs by
 float32 rounding only.
 
-The kernel is compiled on first use and cached on disk (``cache=True``: beside this file, or numba's user
-cache where that is read-only).
+The kernel has one signature, its arrays of any strides (a blob's mask is a view of the frame's mask, a frame
+may be a view too): it is compiled when this module is imported and cached on disk (``cache=True``: beside
+this file, or in numba's user cache where that is read-only), so a process loads it in about a second,
+where compiling takes about 10 s once per machine (and CPU).
 """
 
 from __future__ import annotations
@@ -49,25 +51,33 @@ _OK, _LOW_CONTRAST, _NO_WEIGHT, _TOO_NARROW, _TOO_SHORT = (int(s) for s in Measu
 @njit(cache=True, nogil=True)
 def _morph(full: npt.NDArray[np.uint8], r: int, erode: bool) -> tuple[npt.NDArray[np.uint8], int]:
     """``cv2.erode`` (or ``cv2.dilate``) of a 0/1 mask by a (2r + 1) square, with OpenCV's default border (pixels
-    outside the patch neither erode nor dilate), and the count of what is set: two separable passes over the
-    mask padded with ones (zeros)."""
+    outside the patch neither erode nor dilate: the window is clipped to the patch), and the count of what is
+    set. Two separable passes, each counting the set pixels of its window from running sums: a pixel of the
+    erosion has its whole window set, one of the dilation any of it."""
     ph, pw = full.shape
-    pad = np.full((ph + 2 * r, pw + 2 * r), 1 if erode else 0, np.uint8)
-    pad[r:r + ph, r:r + pw] = full
-    rows = np.empty((ph + 2 * r, pw), np.uint8)
-    for i in range(ph + 2 * r):
+    rows = np.empty((ph, pw), np.uint8)
+    acc = np.empty(pw + 1, np.int64)  # acc[j] = set pixels of the row left of column j
+    for i in range(ph):
+        acc[0] = 0
         for j in range(pw):
-            v = pad[i, j]
-            for k in range(1, 2 * r + 1):
-                v = v & pad[i, j + k] if erode else v | pad[i, j + k]
-            rows[i, j] = v
+            acc[j + 1] = acc[j] + full[i, j]
+        for j in range(pw):
+            lo, hi = max(0, j - r), min(pw, j + r + 1)
+            ones = acc[hi] - acc[lo]
+            rows[i, j] = (ones == hi - lo) if erode else (ones > 0)
+    col = np.empty((ph + 1, pw), np.int64)  # col[i, j] = set pixels of the row pass above row i in column j
+    for j in range(pw):
+        col[0, j] = 0
+    for i in range(ph):
+        for j in range(pw):
+            col[i + 1, j] = col[i, j] + rows[i, j]
     out = np.empty((ph, pw), np.uint8)
     n = 0
     for i in range(ph):
+        lo, hi = max(0, i - r), min(ph, i + r + 1)
         for j in range(pw):
-            v = rows[i, j]
-            for k in range(1, 2 * r + 1):
-                v = v & rows[i + k, j] if erode else v | rows[i + k, j]
+            ones = col[hi, j] - col[lo, j]
+            v = 1 if ((ones == hi - lo) if erode else (ones > 0)) else 0
             out[i, j] = v
             n += v
     return out, n
@@ -121,7 +131,8 @@ def _central(m00: float, m10: float, m01: float, m20: float, m11: float,
     return m20 - m10 * cx, m11 - m10 * cy, m02 - m01 * cy
 
 
-@njit(cache=True, nogil=True)
+@njit("Tuple((int64, float64, float64, float64, float64, float64, float64))(uint8[:, :, :], float64[:], uint8[:, :], "
+      "int64, int64, float64, float64, float64, float64)", cache=True, nogil=True)
 def measure_panel(image: npt.NDArray[np.uint8], weights: npt.NDArray[np.float64], core: npt.NDArray[np.uint8],
                   x: int, y: int, du: float, dv: float, nu: float,
                   nv: float) -> tuple[int, float, float, float, float, float, float]:
@@ -236,12 +247,3 @@ def measure_panel(image: npt.NDArray[np.uint8], weights: npt.NDArray[np.float64]
         return _TOO_SHORT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     return _OK, x0 + mu, y0 + mv, h, a, b, area
 
-
-def load() -> None:
-    """Load the kernel (compiling it on a cache miss) for both layouts a blob's mask comes in: a contiguous
-    array and a strided view of the frame's mask; the first frame then pays no load."""
-    image = np.zeros((8, 8, 3), np.uint8)
-    mask = np.zeros((4, 4), np.uint8)
-    weights = np.array([1.0, -0.5, -0.5])
-    for core in (mask[1:3, 1:3], np.ascontiguousarray(mask[1:3, 1:3])):
-        measure_panel(image, weights, core, 1, 1, 0.0, 1.0, 1.0, 0.0)
