@@ -80,7 +80,6 @@ if TYPE_CHECKING:
 U8Image = npt.NDArray[np.uint8]  # frames given to the detector
 
 _KERNEL3 = np.ones((3, 3), np.uint8)
-_KERNEL5 = np.ones((5, 5), np.uint8)
 _ZERO3 = np.zeros(3, np.uint8)
 _SIZE_OUTLIER_SIGMAS = 0.75  # an obstacle's size range this far off its snow-plane range is not trusted
 # a panel whose range reads beyond max_range_m, up to this factor of it, is still reported as a panel box

@@ -7,12 +7,12 @@ full-resolution mask (each half-resolution pixel a 2 x 2 block), the colour's le
 weighted moments of the excess less that background over the support, the parallelogram fit of the moments
 and the tent-weighted height band (the equations are in ``GateDetector._measure``, which calls this).
 
-Every step up to the moments reproduces OpenCV's arithmetic, bit for bit: the excess of 8-bit channels with
-weights 1 and -1/2 is exact in float32, ``cv2.mean`` is a sum in double times the reciprocal of the count,
-``cv2.subtract`` of a scalar is a float32 subtraction of the scalar rounded to float32, and the raw moments of
-``cv2.moments`` on a float32 image sum each row in double and each 32 x 32 tile's moments shifted to the
-patch's origin. The central moments may differ from OpenCV's in the last bit (its build fuses the
-multiply-adds where the CPU has FMA). The tent band is summed in double (the OpenCV and BLAS float32 path
+Every step before the moments reproduces OpenCV's arithmetic, bit for bit: the excess of 8-bit channels with
+weights 1 and -1/2 is exact in float32, ``cv2.mean`` is a sum in double times the reciprocal of the count, and
+``cv2.subtract`` of a scalar is a float32 subtraction of the scalar rounded to float32. The moments are summed
+in ``cv2.moments``' order (each row in double, each 32 x 32 tile's moments shifted to the patch's origin), but
+may differ from OpenCV's in the last bits, raw and central: its build fuses multiply-adds where the CPU has
+FMA, and this rounds each product. The tent band is summed in double (the OpenCV and BLAS float32 path
 it replaces rounded each term and depended on the CPU's vector width), so the height differs from theirs by
 float32 rounding only.
 
@@ -212,9 +212,9 @@ def measure_panel(image: npt.NDArray[np.uint8], weights: npt.NDArray[np.float64]
     # the weights: the excess less the background (float32, as cv2.subtract) on the support, zero off it
     bg32 = np.float32(bg)
     m00, m10, m01, m20, m11, m02 = _moments(excess, support, bg32)
-    mu20, mu11, mu02 = _central(m00, m10, m01, m20, m11, m02)
     if m00 <= 0.0:
         return _NO_WEIGHT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    mu20, mu11, mu02 = _central(m00, m10, m01, m20, m11, m02)
     mu, mv = m10 / m00, m01 / m00
     cuu, cvv, cuv = mu20 / m00, mu02 / m00, mu11 / m00
     area = m00 / span
