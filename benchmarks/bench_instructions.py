@@ -75,14 +75,8 @@ else:
 def _count(tree: Path, workload: str, n: int, dataset: Path, work: Path) -> tuple[int, int]:
     """(all instructions, those inside pybullet's entry points) of ``workload`` run ``n`` times in ``tree``."""
     out = work / f"{workload}.{n}.callgrind"
-    script = work / "workload.py"
-    script.write_text(_WORKLOAD)
-    proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
-                           str(script), workload, str(n), str(dataset)],
-                          cwd=tree, env=_env(tree, work), capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{workload} in {tree} failed:\n{proc.stderr[-2000:]}")
-    total = int(re.findall(r"Collected : (\d+)", proc.stderr)[-1])
+    stderr = _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}"], tree, workload, n, dataset, work)
+    total = int(re.findall(r"Collected : (\d+)", stderr)[-1])
     annotated = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
                                capture_output=True, text=True, check=True).stdout
     inside = sum(int(m.group(1).replace(",", "")) for m in
@@ -102,14 +96,15 @@ def _env(tree: Path, work: Path) -> dict[str, str]:
                 NUMBA_CACHE_DIR=str(work / "numba-cache"), NUMBA_CPU_NAME="generic")
 
 
-def _prime(tree: Path, workload: str, dataset: Path, work: Path) -> None:
-    """Run ``workload`` once without valgrind, with no iteration: it compiles and caches the numba kernels."""
+def _run(prefix: list[str], tree: Path, workload: str, n: int, dataset: Path, work: Path) -> str:
+    """Run ``workload`` ``n`` times in ``tree`` under the command ``prefix`` (valgrind's, or none); its stderr."""
     script = work / "workload.py"
     script.write_text(_WORKLOAD)
-    proc = subprocess.run([sys.executable, str(script), workload, "0", str(dataset)], cwd=tree,
+    proc = subprocess.run([*prefix, sys.executable, str(script), workload, str(n), str(dataset)], cwd=tree,
                           env=_env(tree, work), capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{workload} in {tree} failed:\n{proc.stderr[-2000:]}")
+    return proc.stderr
 
 
 def measure(tree: Path, workloads: Sequence[str], dataset: Path) -> dict[str, Any]:
@@ -118,7 +113,7 @@ def measure(tree: Path, workloads: Sequence[str], dataset: Path) -> dict[str, An
     with tempfile.TemporaryDirectory(prefix="bench-instructions-") as tmp:
         for workload in workloads:
             n0, n1 = ITERATIONS[workload]
-            _prime(tree, workload, dataset, Path(tmp))
+            _run([], tree, workload, 0, dataset, Path(tmp))  # outside valgrind: compiles and caches numba's kernels
             a, pa = _count(tree, workload, n0, dataset, Path(tmp))
             b, pb = _count(tree, workload, n1, dataset, Path(tmp))
             unit = UNITS[workload]
